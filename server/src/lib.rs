@@ -21,6 +21,7 @@ pub use api::{AppInner, AppState, app};
 pub use rtprio::tune_current_thread;
 
 use anyhow::Context;
+use axum::serve::ListenerExt as _;
 use std::future::Future;
 use std::sync::Arc;
 
@@ -37,6 +38,15 @@ pub async fn serve(
     let storage: Arc<dyn storage::Storage> = Arc::new(storage);
     let state = AppInner::new(config, storage.clone()).context("starting the real-time workers")?;
     let router = app(state.clone());
+    // TCP_NODELAY on every connection: WebSocket frames are small writes that follow each
+    // other (state at up to 250 Hz, then an event), and with Nagle's algorithm the kernel
+    // may hold one until the previous is acknowledged, which a client's delayed ACK can put
+    // off by up to 40 ms. A live-state stream wants every frame on the wire at once.
+    let listener = listener.tap_io(|tcp| {
+        if let Err(e) = tcp.set_nodelay(true) {
+            tracing::warn!(error = %e, "could not set TCP_NODELAY");
+        }
+    });
     axum::serve(listener, router)
         .with_graceful_shutdown(shutdown)
         .await

@@ -42,6 +42,29 @@ async fn status(page: &Page) -> anyhow::Result<Value> {
     page.eval("window.vguideStatus || null").await
 }
 
+/// Clicks key point `index` until the viewer selects it (software-rendered frames are
+/// slow, and the first click can land while the camera is still framing the guide);
+/// returns where it was clicked, CSS px.
+async fn select_key_point(page: &Page, index: usize) -> anyhow::Result<[f64; 2]> {
+    let mut last_err = None;
+    for _ in 0..3 {
+        let kp = arr::<2>(&status(page).await?["key_points_px"][index]);
+        page.drag((kp[0], kp[1]), (kp[0], kp[1]), 1, Duration::from_millis(50))
+            .await?;
+        match page
+            .wait_for(
+                &format!("vguideStatus.selected === {index}"),
+                Duration::from_secs(5),
+            )
+            .await
+        {
+            Ok(_) => return Ok(kp),
+            Err(e) => last_err = Some(e),
+        }
+    }
+    Err(last_err.unwrap_or_else(|| anyhow::anyhow!("key point {index} was not selected")))
+}
+
 fn save(name: &str, png: &[u8]) {
     let dir = workspace().join("target");
     let _ = std::fs::create_dir_all(&dir);
@@ -68,17 +91,28 @@ async fn edit_latencies(
                 &json!({ "position": [0.42, -0.05 + 0.004 * (k + 1) as f64, 0.30], "orientation": [0, 1, 0, 0] }),
             )
             .await?;
+        let t_answered = unix_ms();
         assert_eq!(r.status, reqwest::StatusCode::CREATED);
         page.wait_for(
             &format!("vguideStatus.guide_version === {}", v0 + 1),
             Duration::from_secs(5),
         )
         .await?;
-        let seen = status(page).await?["guide_changed_unix_ms"]
-            .as_f64()
-            .unwrap_or(f64::NAN);
+        let st = status(page).await?;
+        let seen = st["guide_changed_unix_ms"].as_f64().unwrap_or(f64::NAN);
+        let arrived = st["event_arrived_unix_ms"].as_f64().unwrap_or(f64::NAN);
+        eprintln!(
+            "BROWSER edit: REST answered after {:.1} ms; event reached the page {:.1} ms after sending, shown {:.1} ms after that",
+            t_answered - t_sent,
+            arrived - t_sent,
+            seen - arrived
+        );
         out.push(seen - t_sent);
-        tokio::time::sleep(Duration::from_millis(150)).await;
+        // Edits arrive at times unrelated to the viewer's frames: a fixed period would lock
+        // onto the frames that draw the previous edit (software-rendered, ~60 ms each) and
+        // measure only that phase. Deterministic pseudo-random pauses of 150–650 ms.
+        let pause_ms = 150 + (k as u64 * 7919 + 13) % 500;
+        tokio::time::sleep(Duration::from_millis(pause_ms)).await;
     }
     out.sort_by(f64::total_cmp);
     Ok(out)
@@ -156,11 +190,7 @@ async fn viewer_in_headless_chromium() -> anyhow::Result<()> {
     );
 
     // A real drag on key point 2's gizmo: click to select, then drag its centre (view plane).
-    let kp = arr::<2>(&st["key_points_px"][2]);
-    page.drag((kp[0], kp[1]), (kp[0], kp[1]), 1, Duration::from_millis(50))
-        .await?;
-    page.wait_for("vguideStatus.selected === 2", Duration::from_secs(10))
-        .await?;
+    let kp = select_key_point(&page, 2).await?;
     tokio::time::sleep(Duration::from_millis(200)).await;
     page.drag(
         (kp[0], kp[1]),
@@ -251,7 +281,11 @@ async fn viewer_in_headless_chromium() -> anyhow::Result<()> {
     save("after-tool-drag", &page.screenshot().await?);
 
     // An observer sees the session and cannot edit; an edit by another client over REST
-    // shows in its view within 100 ms.
+    // shows in its view within 100 ms. The operator's page is closed first: one viewer per
+    // browser, as in use. All pages of this browser share one software GPU process, and a
+    // software-composited frame blocks its page's main thread until the GPU process has
+    // drawn it, so a second page's frames would delay the observer's WebSocket messages.
+    page.close().await?;
     let obs = browser
         .page(&format!("{}/?session={}", srv.base, s.id), 800, 500)
         .await?;
@@ -264,7 +298,7 @@ async fn viewer_in_headless_chromium() -> anyhow::Result<()> {
     let small = edit_latencies(&api, &obs, gid, 3, 11).await?;
     let ost = status(&obs).await?;
     eprintln!(
-        "BROWSER edit-to-visible latency at 640x400, ms: {small:.1?} (frame interval {:.0} ms)",
+        "BROWSER edit-to-visible latency on the 800x500 observer page, ms: {small:.1?} (frame interval {:.0} ms)",
         ost["frame_interval_ms"].as_f64().unwrap_or(f64::NAN)
     );
     assert!(
@@ -291,7 +325,7 @@ async fn viewer_in_headless_chromium() -> anyhow::Result<()> {
         api.get(&format!("/api/v1/guides/{gid}")).await?.json["version"],
         v_before
     );
-    let errors: Vec<String> = page
+    let errors: Vec<String> = obs
         .console()
         .lines()
         .filter(|l| l.contains("exception"))

@@ -4,6 +4,7 @@
 use crate::camera::{OrbitCamera, Viewport, ray_plane};
 use crate::model::{GuideView, Model};
 use crate::net::{Net, Tag, WsUpdate};
+use crate::pacing::MainThreadProbe;
 use crate::render::{SceneCallback, SceneFrame, SceneGpu};
 use crate::scene;
 use eframe::egui::{self, Color32, Pos2, Sense, Stroke};
@@ -72,11 +73,10 @@ pub struct App {
     scene_scale: f32,
     /// Where an orbit drag started (a click without motion deselects).
     press_pos: Option<Pos2>,
-    /// Smoothed main-thread cost of a frame beyond the requested pause, ms.
-    frame_cost_ms: f64,
+    /// Measures the main thread's real cost of a frame (see [`MainThreadProbe`]).
+    probe: MainThreadProbe,
     /// The pause requested before the next routine frame, ms.
     pace_ms: f64,
-    prev_logic_ms: f64,
 }
 
 fn now_ms() -> f64 {
@@ -168,9 +168,8 @@ impl App {
             logic_start_ms: 0.0,
             triangles: 0,
             press_pos: None,
-            frame_cost_ms: 0.0,
+            probe: MainThreadProbe::new(),
             pace_ms: 16.0,
-            prev_logic_ms: 0.0,
             scene_scale: query_param("scene_scale")
                 .and_then(|v| v.parse().ok())
                 .unwrap_or(1.0_f32)
@@ -342,6 +341,10 @@ impl App {
         );
         set("can_control", self.model.can_control.into());
         set("guide_changed_unix_ms", self.guide_changed_unix_ms.into());
+        set(
+            "event_arrived_unix_ms",
+            self.net.event_arrived_unix_ms().into(),
+        );
         let drag = match self.drag {
             Drag::None => "none",
             Drag::Orbit => "orbit",
@@ -353,7 +356,8 @@ impl App {
         set("render_frames", (self.render_frames as f64).into());
         set("frame_interval_ms", self.frame_interval_ms.into());
         set("cpu_ms", self.cpu_ms.into());
-        set("frame_cost_ms", self.frame_cost_ms.into());
+        set("frame_cost_ms", self.probe.busy_ms().into());
+        set("pace_ms", self.pace_ms.into());
         set("triangles", (self.triangles as f64).into());
         set("edits_sent", f64::from(self.edits_sent).into());
         js_sys::Object::freeze(&o);
@@ -373,18 +377,9 @@ fn tag_name(t: &Tag) -> &'static str {
 }
 
 impl eframe::App for App {
-    fn logic(&mut self, ctx: &egui::Context, frame: &mut eframe::Frame) {
+    fn logic(&mut self, ctx: &egui::Context, _frame: &mut eframe::Frame) {
         self.logic_start_ms = now_ms();
-        // What a frame costs the main thread beyond the pause we asked for: eframe's own
-        // stopwatch misses the browser's presentation work, which with software WebGL
-        // (SwiftShader) is most of it, so it is inferred from the frame interval.
-        let _ = frame.info().cpu_usage;
-        let interval = self.logic_start_ms - self.prev_logic_ms;
-        if self.prev_logic_ms > 0.0 && interval < 2000.0 {
-            let blocked = (interval - self.pace_ms).max(0.0);
-            self.frame_cost_ms = 0.8 * self.frame_cost_ms + 0.2 * blocked;
-        }
-        self.prev_logic_ms = self.logic_start_ms;
+        self.probe.frame_started(self.logic_start_ms);
         let now_s = ctx.input(|i| i.time);
         if let Some(id) = self.model.session_id.clone() {
             let token = self.model.token.clone();
@@ -430,10 +425,11 @@ impl eframe::App for App {
         }
         self.publish_status();
         // State frames arrive at 60 Hz; draw them at up to 60 fps, but when frames are
-        // expensive leave the main thread idle about two thirds of the time, so that events
-        // (a new guide version) and input are handled at once.
+        // expensive (software WebGL) leave the main thread idle two thirds of the time, so
+        // that events (a new guide version) and input are handled at once. Input and events
+        // still repaint immediately.
         self.pace_ms = if self.model.connected {
-            (4.0 * self.frame_cost_ms).clamp(16.0, 400.0)
+            (3.0 * self.probe.busy_ms()).clamp(16.0, 400.0)
         } else {
             250.0
         };

@@ -19,6 +19,8 @@ mod app;
 #[cfg(target_arch = "wasm32")]
 mod net;
 #[cfg(target_arch = "wasm32")]
+mod pacing;
+#[cfg(target_arch = "wasm32")]
 mod render;
 
 /// The WASM entry point: starts the app on the `<canvas id="vguide">`.

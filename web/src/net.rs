@@ -5,7 +5,8 @@ use eframe::egui;
 use ewebsock::{WsEvent, WsMessage, WsSender};
 use serde_json::Value;
 use std::ops::ControlFlow;
-use std::sync::mpsc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, mpsc};
 use vguide_shared::protocol::{ClientMessage, ServerMessage};
 
 /// Seconds between reconnection attempts.
@@ -52,6 +53,9 @@ pub struct Net {
     tx: mpsc::Sender<Reply>,
     rx: mpsc::Receiver<Reply>,
     ctx: egui::Context,
+    /// When the last non-state WebSocket message arrived (Unix ms as f64 bits), for the
+    /// latency breakdown in `vguideStatus`.
+    event_arrived_unix_ms: Arc<AtomicU64>,
 }
 
 impl Net {
@@ -65,6 +69,7 @@ impl Net {
             tx,
             rx,
             ctx,
+            event_arrived_unix_ms: Arc::new(AtomicU64::new(0)),
         }
     }
 
@@ -89,10 +94,12 @@ impl Net {
         // a mode change, a fault, the connection itself) repaints at once.
         let (tx, rx) = mpsc::channel::<WsEvent>();
         let ctx = self.ctx.clone();
+        let arrived = Arc::clone(&self.event_arrived_unix_ms);
         let on_event = Box::new(move |ev: WsEvent| {
             let routine = matches!(&ev, WsEvent::Message(WsMessage::Text(t)) if t.starts_with(r#"{"type":"state""#));
             let _ = tx.send(ev);
             if !routine {
+                arrived.store(js_sys::Date::now().to_bits(), Ordering::Relaxed);
                 ctx.request_repaint();
             }
             ControlFlow::Continue(())
@@ -135,6 +142,11 @@ impl Net {
             }
         }
         out
+    }
+
+    /// When the last non-state WebSocket message arrived, Unix ms (0 before the first).
+    pub fn event_arrived_unix_ms(&self) -> f64 {
+        f64::from_bits(self.event_arrived_unix_ms.load(Ordering::Relaxed))
     }
 
     /// Sends a client message if connected.
