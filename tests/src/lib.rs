@@ -2,9 +2,11 @@
 //!
 //! Support for the end-to-end tests: a real server on an ephemeral port ([`TestServer`]), a
 //! small REST client ([`Api`]) and WebSocket helpers ([`Ws`]), the headless browser driver
-//! ([`cdp`]) and the virtual trainee of the contour task ([`trainee`]).
+//! ([`cdp`]), a TCP proxy that can cut the link ([`proxy`]) and the virtual trainee of the
+//! contour task ([`trainee`]).
 
 pub mod cdp;
+pub mod proxy;
 pub mod trainee;
 
 use anyhow::{Context, Result, bail};

@@ -334,3 +334,87 @@ async fn viewer_in_headless_chromium() -> anyhow::Result<()> {
     assert!(errors.is_empty(), "page exceptions: {errors:?}");
     Ok(())
 }
+
+/// Pixels of the "connection lost" frame colour (220, 120, 30) in a screenshot.
+fn lost_frame_pixels(png_bytes: &[u8]) -> anyhow::Result<usize> {
+    let decoder = png::Decoder::new(std::io::Cursor::new(png_bytes));
+    let mut reader = decoder.read_info()?;
+    let mut buf = vec![0; reader.output_buffer_size().unwrap_or(0)];
+    let info = reader.next_frame(&mut buf)?;
+    let channels = info.color_type.samples();
+    let n = (info.width * info.height) as usize;
+    Ok(buf[..n * channels]
+        .chunks(channels)
+        .filter(|px| {
+            (px[0] as i32 - 220).abs() < 12
+                && (px[1] as i32 - 120).abs() < 12
+                && (px[2] as i32 - 30).abs() < 12
+        })
+        .count())
+}
+
+/// The network link between the viewer and the server goes down (a TCP proxy drops every
+/// connection and refuses new ones): the viewer shows the lost connection, keeps retrying,
+/// and when the link is back it reconnects by itself and streams again.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn viewer_shows_a_lost_connection_and_reconnects() -> anyhow::Result<()> {
+    let dist = workspace().join("web/dist");
+    assert!(
+        dist.join("index.html").is_file(),
+        "run `cargo xtask build-web` first (cargo xtask test does)"
+    );
+    let dir = tempfile::tempdir()?;
+    let mut cfg = vguide_server::config::Config::for_tests(dir.path().join("b.db"));
+    cfg.web_dir = dist;
+    let srv = TestServer::spawn_with(cfg).await?;
+    let link = vguide_tests::proxy::LinkProxy::start(srv.addr).await?;
+    let api = srv.api();
+    let s = api
+        .create_session(&json!({ "clock": "realtime", "mode": "free" }))
+        .await?;
+    let browser = Browser::launch().await?;
+    let page = browser
+        .page(&format!("{}/?session={}", link.base(), s.id), 800, 500)
+        .await?;
+    page.wait_for(
+        "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 5",
+        Duration::from_secs(60),
+    )
+    .await?;
+    assert_eq!(status(&page).await?["connections_opened"], 1);
+    let before = lost_frame_pixels(&page.screenshot().await?)?;
+
+    link.cut();
+    page.wait_for("vguideStatus.connected === false", Duration::from_secs(10))
+        .await?;
+    // Stays down while the link is down (the retries are refused).
+    tokio::time::sleep(Duration::from_millis(2500)).await;
+    assert_eq!(status(&page).await?["connected"], false);
+    let shot = page.screenshot().await?;
+    save("connection-lost", &shot);
+    let during = lost_frame_pixels(&shot)?;
+    assert!(
+        during > before + 500,
+        "the lost connection is not shown: {during} orange pixels (before: {before})"
+    );
+
+    link.restore();
+    page.wait_for(
+        "vguideStatus.connected === true && vguideStatus.connections_opened === 2",
+        Duration::from_secs(10),
+    )
+    .await?;
+    let f0 = status(&page).await?["frames"].as_u64().unwrap_or(0);
+    page.wait_for(
+        &format!("vguideStatus.frames > {}", f0 + 10),
+        Duration::from_secs(10),
+    )
+    .await?;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let after = lost_frame_pixels(&page.screenshot().await?)?;
+    assert!(
+        after < during / 4,
+        "the lost-connection frame is still drawn after reconnecting: {after} px"
+    );
+    Ok(())
+}

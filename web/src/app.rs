@@ -77,6 +77,8 @@ pub struct App {
     probe: MainThreadProbe,
     /// The pause requested before the next routine frame, ms.
     pace_ms: f64,
+    /// WebSocket connections opened so far (test hook: a reconnect counts).
+    connections_opened: u32,
 }
 
 fn now_ms() -> f64 {
@@ -170,6 +172,7 @@ impl App {
             press_pos: None,
             probe: MainThreadProbe::new(),
             pace_ms: 16.0,
+            connections_opened: 0,
             scene_scale: query_param("scene_scale")
                 .and_then(|v| v.parse().ok())
                 .unwrap_or(1.0_f32)
@@ -301,6 +304,7 @@ impl App {
             let _ = js_sys::Reflect::set(&o, &k.into(), &v);
         };
         set("connected", self.model.connected.into());
+        set("connections_opened", self.connections_opened.into());
         set("frames", (self.model.frames as f64).into());
         set(
             "guide_version",
@@ -389,6 +393,7 @@ impl eframe::App for App {
         for u in self.net.poll_ws(now_s) {
             match u {
                 WsUpdate::Opened => {
+                    self.connections_opened += 1;
                     self.model.connected = true;
                     self.model.note("connected");
                 }
@@ -563,7 +568,7 @@ impl App {
         }
         ui.add_enabled_ui(self.model.can_control, |ui| {
             ui.horizontal(|ui| {
-                if ui.button("⏺ record").clicked() {
+                if ui.button("● record").clicked() {
                     self.net.send(&ClientMessage::Record { request: None });
                 }
                 ui.checkbox(&mut self.continuous, "continuous");
