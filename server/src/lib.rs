@@ -21,7 +21,6 @@ pub use api::{AppInner, AppState, app};
 pub use rtprio::tune_current_thread;
 
 use anyhow::Context;
-use axum::serve::ListenerExt as _;
 use std::future::Future;
 use std::sync::Arc;
 
@@ -38,15 +37,11 @@ pub async fn serve(
     let storage: Arc<dyn storage::Storage> = Arc::new(storage);
     let state = AppInner::new(config, storage.clone()).context("starting the real-time workers")?;
     let router = app(state.clone());
-    // TCP_NODELAY on every connection: WebSocket frames are small writes that follow each
-    // other (state at up to 250 Hz, then an event), and with Nagle's algorithm the kernel
-    // may hold one until the previous is acknowledged, which a client's delayed ACK can put
-    // off by up to 40 ms. A live-state stream wants every frame on the wire at once.
-    let listener = listener.tap_io(|tcp| {
-        if let Err(e) = tcp.set_nodelay(true) {
-            tracing::warn!(error = %e, "could not set TCP_NODELAY");
-        }
-    });
+    // No TCP_NODELAY, on purpose: measured with the server soak (32 sessions, 200 WS viewers
+    // on loopback), it cut the frame latency p99 from 27 ms to 3–5 ms but raised the missed
+    // 1 kHz deadlines from 4–5 % to 6–21 % and the server's CPU by ~10 % (a TCP segment and
+    // an ACK per frame). The control loop comes first; events are not delayed by Nagle in
+    // the browser test either.
     axum::serve(listener, router)
         .with_graceful_shutdown(shutdown)
         .await

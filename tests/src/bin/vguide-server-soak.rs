@@ -89,7 +89,12 @@ async fn main() -> Result<()> {
         ])
         .stdout(Stdio::null())
         .spawn()
-        .with_context(|| format!("starting {}", a.server.display()))?;
+        .with_context(|| {
+            format!(
+                "starting {} (build it first: cargo build --release -p vguide-server)",
+                a.server.display()
+            )
+        })?;
     let base = format!("http://127.0.0.1:{port}");
     let api = Api::new(&base);
     let t0 = Instant::now();
