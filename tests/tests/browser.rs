@@ -20,17 +20,24 @@ fn unix_ms() -> f64 {
         .map_or(0.0, |d| d.as_secs_f64() * 1e3)
 }
 
-/// Fraction of pixels that differ from the most common colour, and the number of distinct
-/// (quantized) colours.
-fn pixel_stats(png_bytes: &[u8]) -> anyhow::Result<(f64, usize)> {
+/// The pixels of a PNG screenshot, one slice of `channels` bytes (RGB or RGBA) each.
+fn pixels(png_bytes: &[u8]) -> anyhow::Result<(Vec<u8>, usize)> {
     let decoder = png::Decoder::new(std::io::Cursor::new(png_bytes));
     let mut reader = decoder.read_info()?;
     let mut buf = vec![0; reader.output_buffer_size().unwrap_or(0)];
     let info = reader.next_frame(&mut buf)?;
     let channels = info.color_type.samples();
+    buf.truncate((info.width * info.height) as usize * channels);
+    Ok((buf, channels))
+}
+
+/// Fraction of pixels that differ from the most common colour, and the number of distinct
+/// (quantized) colours.
+fn pixel_stats(png_bytes: &[u8]) -> anyhow::Result<(f64, usize)> {
+    let (buf, channels) = pixels(png_bytes)?;
     let mut counts = std::collections::HashMap::<u32, usize>::new();
-    let n = (info.width * info.height) as usize;
-    for px in buf[..n * channels].chunks(channels) {
+    let n = buf.len() / channels;
+    for px in buf.chunks(channels) {
         let key = ((px[0] as u32 >> 3) << 10) | ((px[1] as u32 >> 3) << 5) | (px[2] as u32 >> 3);
         *counts.entry(key).or_default() += 1;
     }
@@ -337,13 +344,8 @@ async fn viewer_in_headless_chromium() -> anyhow::Result<()> {
 
 /// Pixels of the "connection lost" frame colour (220, 120, 30) in a screenshot.
 fn lost_frame_pixels(png_bytes: &[u8]) -> anyhow::Result<usize> {
-    let decoder = png::Decoder::new(std::io::Cursor::new(png_bytes));
-    let mut reader = decoder.read_info()?;
-    let mut buf = vec![0; reader.output_buffer_size().unwrap_or(0)];
-    let info = reader.next_frame(&mut buf)?;
-    let channels = info.color_type.samples();
-    let n = (info.width * info.height) as usize;
-    Ok(buf[..n * channels]
+    let (buf, channels) = pixels(png_bytes)?;
+    Ok(buf
         .chunks(channels)
         .filter(|px| {
             (px[0] as i32 - 220).abs() < 12
