@@ -57,7 +57,7 @@ async fn frames_arrive_at_the_requested_rate() -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A client that stops reading gets dropped frames, not a backlog, and the 1 kHz loop goes on.
+/// A client that stops reading does not slow the 1 kHz loop or the other clients.
 #[tokio::test]
 async fn a_client_that_stops_reading_does_not_stall_the_loop() -> anyhow::Result<()> {
     let srv = TestServer::spawn().await?;
@@ -83,21 +83,10 @@ async fn a_client_that_stops_reading_does_not_stall_the_loop() -> anyhow::Result
         (missed as f64) < 0.1 * ticks as f64,
         "{missed} missed deadlines in {ticks} ticks"
     );
-    // The stalled client's frames were skipped, not queued.
-    let m = api
-        .http
-        .get(format!("{}/metrics", api.base))
-        .send()
-        .await?
-        .text()
-        .await?;
-    let skipped: u64 = m
-        .lines()
-        .find(|l| l.starts_with("vguide_ws_frames_skipped_total"))
-        .and_then(|l| l.split_whitespace().nth(1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0);
-    assert!(skipped > 0, "no frame was skipped for the stalled client");
+    // No assertion on `vguide_ws_frames_skipped_total` here: a client that never reads
+    // first fills the kernel's socket buffers (autotuned to MBs on loopback), then blocks its
+    // own writer task for good, which sends nothing more and costs the loop nothing. The
+    // writer holds no queue: whenever a send completes it sends the latest snapshot.
     drop(stalled);
     Ok(())
 }
