@@ -72,6 +72,21 @@ async fn select_key_point(page: &Page, index: usize) -> anyhow::Result<[f64; 2]>
     Err(last_err.unwrap_or_else(|| anyhow::anyhow!("key point {index} was not selected")))
 }
 
+/// A test server that serves the viewer bundle of `cargo xtask build-web`, on a fresh
+/// database in the returned temporary directory.
+async fn viewer_server() -> anyhow::Result<(TestServer, tempfile::TempDir)> {
+    let dist = workspace().join("web/dist");
+    assert!(
+        dist.join("index.html").is_file(),
+        "the viewer bundle is missing in {}: run `cargo xtask build-web` (cargo xtask test does)",
+        dist.display()
+    );
+    let dir = tempfile::tempdir()?;
+    let mut cfg = vguide_server::config::Config::for_tests(dir.path().join("b.db"));
+    cfg.web_dir = dist;
+    Ok((TestServer::spawn_with(cfg).await?, dir))
+}
+
 fn save(name: &str, png: &[u8]) {
     let dir = workspace().join("target");
     let _ = std::fs::create_dir_all(&dir);
@@ -127,16 +142,7 @@ async fn edit_latencies(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn viewer_in_headless_chromium() -> anyhow::Result<()> {
-    let dist = workspace().join("web/dist");
-    assert!(
-        dist.join("index.html").is_file(),
-        "the viewer bundle is missing in {}: run `cargo xtask build-web` (cargo xtask test does)",
-        dist.display()
-    );
-    let dir = tempfile::tempdir()?;
-    let mut cfg = vguide_server::config::Config::for_tests(dir.path().join("b.db"));
-    cfg.web_dir = dist;
-    let srv = TestServer::spawn_with(cfg).await?;
+    let (srv, _dir) = viewer_server().await?;
     let api = srv.api();
     let kps: Vec<Value> = (0..5)
         .map(|i| {
@@ -360,15 +366,7 @@ fn lost_frame_pixels(png_bytes: &[u8]) -> anyhow::Result<usize> {
 /// and when the link is back it reconnects by itself and streams again.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn viewer_shows_a_lost_connection_and_reconnects() -> anyhow::Result<()> {
-    let dist = workspace().join("web/dist");
-    assert!(
-        dist.join("index.html").is_file(),
-        "run `cargo xtask build-web` first (cargo xtask test does)"
-    );
-    let dir = tempfile::tempdir()?;
-    let mut cfg = vguide_server::config::Config::for_tests(dir.path().join("b.db"));
-    cfg.web_dir = dist;
-    let srv = TestServer::spawn_with(cfg).await?;
+    let (srv, _dir) = viewer_server().await?;
     let link = vguide_tests::proxy::LinkProxy::start(srv.addr).await?;
     let api = srv.api();
     let s = api

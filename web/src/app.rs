@@ -81,7 +81,8 @@ pub struct App {
     connections_opened: u32,
 }
 
-fn now_ms() -> f64 {
+/// `performance.now()`, ms.
+pub(crate) fn now_ms() -> f64 {
     web_sys::window()
         .and_then(|w| w.performance())
         .map_or(0.0, |p| p.now())

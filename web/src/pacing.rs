@@ -9,6 +9,7 @@
 //! main thread is blocked), so it is measured directly: each frame posts a zero-delay
 //! timer, which runs as soon as the main thread is free again, after the commit.
 
+use crate::app::now_ms;
 use std::cell::Cell;
 use std::rc::Rc;
 use wasm_bindgen::JsCast;
@@ -25,17 +26,11 @@ pub struct MainThreadProbe {
     busy_ms: f64,
 }
 
-fn performance_now_ms() -> f64 {
-    web_sys::window()
-        .and_then(|w| w.performance())
-        .map_or(0.0, |p| p.now())
-}
-
 impl MainThreadProbe {
     pub fn new() -> Self {
         let freed_at_ms = Rc::new(Cell::new(0.0));
         let cell = Rc::clone(&freed_at_ms);
-        let callback = Closure::<dyn FnMut()>::new(move || cell.set(performance_now_ms()));
+        let callback = Closure::<dyn FnMut()>::new(move || cell.set(now_ms()));
         Self {
             freed_at_ms,
             callback,
