@@ -1,4 +1,5 @@
-//! Command line and environment configuration of `vguide-server` (DESIGN §6).
+//! Command line and environment configuration of `vguide-server` (docs/architecture.md,
+//! "Running the server").
 
 use clap::Parser;
 use std::net::SocketAddr;
@@ -15,9 +16,13 @@ pub struct Config {
     /// Address to listen on.
     #[arg(long, env = "VGUIDE_BIND", default_value = "127.0.0.1:8080")]
     pub bind: SocketAddr,
-    /// SQLite database file (created if missing).
+    /// SQLite database file (created if missing): shorthand for
+    /// `--database-url sqlite://PATH`.
     #[arg(long, env = "VGUIDE_DB", default_value = "./vguide.db")]
     pub db: PathBuf,
+    /// Database URL: `sqlite://PATH` (default: `sqlite://` + `--db`).
+    #[arg(long, env = "VGUIDE_DATABASE_URL")]
+    pub database_url: Option<String>,
     /// Folder with the built viewer (index.html, JS, wasm).
     #[arg(long, env = "VGUIDE_WEB_DIR", default_value = DEFAULT_WEB_DIR)]
     pub web_dir: PathBuf,
@@ -49,11 +54,19 @@ pub struct Config {
 }
 
 impl Config {
+    /// The database URL in effect: `--database-url`, else `sqlite://` + `--db`.
+    pub fn database_url(&self) -> String {
+        self.database_url
+            .clone()
+            .unwrap_or_else(|| format!("sqlite://{}", self.db.display()))
+    }
+
     /// A configuration for tests: ephemeral port, in-memory-like defaults.
     pub fn for_tests(db: PathBuf) -> Self {
         Self {
             bind: "127.0.0.1:0".parse().expect("valid address"),
             db,
+            database_url: None,
             web_dir: PathBuf::from(DEFAULT_WEB_DIR),
             max_sessions: 64,
             rt_workers: Some(2),

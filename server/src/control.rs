@@ -1,4 +1,4 @@
-//! The virtual-mechanism guide controller (paper Sec. 3 and 7.1, DESIGN §4) and the simulated
+//! The virtual-mechanism guide controller (paper Sec. 3 and 7.1, docs/architecture.md §4) and the simulated
 //! operator. Pure computation on fixed-size nalgebra types: no allocation, no I/O.
 
 use crate::robot::{DOF, Kinematics, RobotModel};
@@ -254,7 +254,7 @@ impl GuideController {
     }
 }
 
-/// Parameters of the simulated operator's arm (DESIGN §4).
+/// Parameters of the simulated operator's arm (docs/architecture.md §4).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HandModel {
     /// K_h, N/m.

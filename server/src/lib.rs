@@ -1,13 +1,20 @@
 //! # vguide-server
 //!
-//! The robot model ([`robot`]), its Rapier simulation ([`sim`]), the 1 kHz virtual-mechanism
-//! guide controller ([`control`]) and its real-time runtime ([`rt`]); sessions and the
-//! teaching workflow ([`session`], [`api::teach`]), persistence ([`storage`]), scenarios
-//! ([`scenario`]) and the REST + WebSocket API ([`api`]). [`serve`] runs it all.
+//! Layers, bottom up (docs/architecture.md):
+//! - the 1 kHz path: the robot model ([`robot`]), its Rapier simulation ([`sim`]), the
+//!   virtual-mechanism guide controller ([`control`]) and its real-time runtime ([`rt`]);
+//! - the domain: sessions ([`session`]), guides and their versions ([`guides`]), the teaching
+//!   workflow ([`teaching`]), scenarios ([`scenario`]), with storage ([`storage`]) below them;
+//! - the REST + WebSocket API ([`api`]): routing, extraction, mapping errors to HTTP.
+//!
+//! [`serve`] runs it all.
 
 pub mod api;
+pub mod auth;
+pub mod compute;
 pub mod config;
 pub mod control;
+pub mod guides;
 pub mod metrics;
 pub mod robot;
 pub mod rt;
@@ -16,13 +23,13 @@ pub mod scenario;
 pub mod session;
 pub mod sim;
 pub mod storage;
+pub mod teaching;
 
 pub use api::{AppInner, AppState, app};
 pub use rtprio::tune_current_thread;
 
 use anyhow::Context;
 use std::future::Future;
-use std::sync::Arc;
 
 /// Opens the database, builds the state and serves on `listener` until `shutdown` resolves;
 /// then stops the real-time loops and flushes storage.
@@ -31,10 +38,10 @@ pub async fn serve(
     listener: tokio::net::TcpListener,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
-    let storage = storage::SqliteStorage::open(&config.db)
+    let url = config.database_url();
+    let storage = storage::open(&url)
         .await
-        .with_context(|| format!("opening the database {}", config.db.display()))?;
-    let storage: Arc<dyn storage::Storage> = Arc::new(storage);
+        .with_context(|| format!("opening the database {}", storage::redact(&url)))?;
     let state = AppInner::new(config, storage.clone()).context("starting the real-time workers")?;
     let router = app(state.clone());
     // No TCP_NODELAY, on purpose: measured with the server soak (32 sessions, 200 WS viewers

@@ -15,7 +15,7 @@ async fn main() -> anyhow::Result<()> {
     let listener = tokio::net::TcpListener::bind(config.bind)
         .await
         .with_context(|| format!("binding {}", config.bind))?;
-    tracing::info!(addr = %listener.local_addr()?, db = %config.db.display(), web_dir = %config.web_dir.display(), "vguide-server listening");
+    tracing::info!(addr = %listener.local_addr()?, database = %vguide_server::storage::redact(&config.database_url()), web_dir = %config.web_dir.display(), "vguide-server listening");
     vguide_server::serve(config, listener, shutdown_signal()).await
 }
 

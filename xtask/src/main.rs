@@ -86,7 +86,7 @@ pub(crate) fn ensure_wasm_target() -> Result<()> {
     Ok(())
 }
 
-/// DESIGN §1: `vguide-shared` and `vguide-web` must not pull in tokio, axum or rapier
+/// docs/architecture.md §1: `vguide-shared` and `vguide-web` must not pull in tokio, axum or rapier
 /// (nor hyper, which would mean a server stack). Checked on the host and the wasm32 graph.
 fn check_dependency_boundaries() -> Result<()> {
     const FORBIDDEN: [&str; 5] = ["tokio", "axum", "rapier3d", "rapier3d-f64", "hyper"];
@@ -106,7 +106,7 @@ fn check_dependency_boundaries() -> Result<()> {
             let name = line.split_whitespace().next().unwrap_or("");
             if FORBIDDEN.contains(&name) {
                 bail!(
-                    "{krate} ({}) depends on {name}: DESIGN §1 forbids it",
+                    "{krate} ({}) depends on {name}: docs/architecture.md §1 forbids it",
                     target.unwrap_or("host")
                 );
             }

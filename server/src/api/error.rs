@@ -1,16 +1,17 @@
 //! The one error type of the HTTP API: `{ "error": { "code", "message", "details"? } }`
-//! with a precise status, and the JSON/Query extractors that turn axum's own rejections into it.
+//! with a precise status. Every domain error (sessions, guides, teaching, storage, access) is
+//! mapped to HTTP here, once.
 
-use axum::extract::rejection::{BytesRejection, QueryRejection};
-use axum::extract::{FromRequest, FromRequestParts, Request};
-use axum::http::{StatusCode, header};
+use crate::auth::AuthError;
+use crate::guides::GuidesError;
+use crate::session::SessionError;
+use crate::storage::StorageError;
+use crate::teaching::TeachError;
+use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
-use serde::de::DeserializeOwned;
 use serde_json::{Value, json};
 use vguide_shared::GuideError;
-
-use crate::storage::StorageError;
 
 /// An API error: status, machine-readable code, human message, optional details
 /// (`details.field` names the offending field).
@@ -129,143 +130,76 @@ impl From<StorageError> for ApiError {
     }
 }
 
-/// JSON body extractor whose rejections are [`ApiError`]s: 415 without a JSON content type,
-/// 413 over the body limit, 400 for malformed JSON, 422 naming the field for a type error.
-pub struct ApiJson<T>(pub T);
-
-/// Reads a JSON request body: `Ok(None)` for an empty body without a content type when
-/// `allow_empty`, 415 for another content type, 413 over the body limit.
-async fn json_body<S: Send + Sync>(
-    req: Request,
-    state: &S,
-    allow_empty: bool,
-) -> Result<Option<bytes::Bytes>, ApiError> {
-    let content_type = req
-        .headers()
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .map(str::to_owned);
-    let bytes = bytes::Bytes::from_request(req, state)
-        .await
-        .map_err(|e: BytesRejection| {
-            if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-                ApiError::new(
-                    StatusCode::PAYLOAD_TOO_LARGE,
-                    "body_too_large",
-                    e.body_text(),
-                )
-            } else {
-                ApiError::bad_request("bad_body", e.body_text())
-            }
-        })?;
-    let empty = bytes.iter().all(u8::is_ascii_whitespace);
-    match content_type {
-        Some(ct) if ct.starts_with("application/json") => {
-            Ok((!(empty && allow_empty)).then_some(bytes))
-        }
-        None if empty && allow_empty => Ok(None),
-        _ => Err(ApiError::new(
-            StatusCode::UNSUPPORTED_MEDIA_TYPE,
-            "unsupported_media_type",
-            if allow_empty {
-                "expected `Content-Type: application/json` or an empty body"
-            } else {
-                "expected `Content-Type: application/json`"
-            },
-        )),
-    }
-}
-
-impl<S, T> FromRequest<S> for ApiJson<T>
-where
-    S: Send + Sync,
-    T: DeserializeOwned,
-{
-    type Rejection = ApiError;
-
-    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
-        let bytes = json_body(req, state, false).await?.unwrap_or_default();
-        parse_json(&bytes).map(ApiJson)
-    }
-}
-
-/// Deserializes with the path of the failing field.
-pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
-    let de = &mut serde_json::Deserializer::from_slice(bytes);
-    serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
-        let inner = e.into_inner();
-        // A number JSON cannot hold in f64 (e.g. 1e999): a bad value, not bad syntax.
-        let out_of_range = inner.to_string().starts_with("number out of range");
-        if (inner.is_syntax() || inner.is_eof()) && !out_of_range {
-            ApiError::bad_request("malformed_json", format!("malformed JSON: {inner}"))
+impl From<AuthError> for ApiError {
+    fn from(e: AuthError) -> Self {
+        if e.is_missing() {
+            ApiError::new(StatusCode::UNAUTHORIZED, "unauthorized", e.to_string())
         } else {
-            let field = if path == "." {
-                "body".to_string()
-            } else {
-                path
-            };
-            ApiError::field(field, inner.to_string())
+            ApiError::new(StatusCode::FORBIDDEN, "forbidden", e.to_string())
         }
-    })
-}
-
-/// Query-string extractor with [`ApiError`] rejections (400 naming the parameter).
-pub struct ApiQuery<T>(pub T);
-
-impl<S, T> FromRequestParts<S> for ApiQuery<T>
-where
-    S: Send + Sync,
-    T: DeserializeOwned,
-{
-    type Rejection = ApiError;
-
-    async fn from_request_parts(
-        parts: &mut axum::http::request::Parts,
-        state: &S,
-    ) -> Result<Self, Self::Rejection> {
-        axum::extract::Query::<T>::from_request_parts(parts, state)
-            .await
-            .map(|q| ApiQuery(q.0))
-            .map_err(|e: QueryRejection| ApiError::bad_request("invalid_query", e.body_text()))
     }
 }
 
-/// Path extractor with [`ApiError`] rejections (400, or 404 for an id that cannot exist).
-pub struct ApiPath<T>(pub T);
-
-impl<S, T> FromRequestParts<S> for ApiPath<T>
-where
-    S: Send + Sync,
-    T: DeserializeOwned + Send,
-{
-    type Rejection = ApiError;
-
-    async fn from_request_parts(
-        parts: &mut axum::http::request::Parts,
-        state: &S,
-    ) -> Result<Self, Self::Rejection> {
-        axum::extract::Path::<T>::from_request_parts(parts, state)
-            .await
-            .map(|p| ApiPath(p.0))
-            .map_err(|e| ApiError::bad_request("invalid_path", e.body_text()))
+impl From<SessionError> for ApiError {
+    fn from(e: SessionError) -> Self {
+        let message = e.to_string();
+        match e {
+            SessionError::NotFound { .. } => ApiError::not_found(message),
+            SessionError::QueueFull => ApiError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "command_queue_full",
+                message,
+            ),
+            SessionError::NotManual => ApiError::conflict("not_manual", message),
+            SessionError::InvalidInput { field, reason } => ApiError::field(field, reason),
+            SessionError::TooManySessions { .. } => {
+                ApiError::new(StatusCode::TOO_MANY_REQUESTS, "too_many_sessions", message)
+            }
+            SessionError::RuntimeFull => {
+                ApiError::new(StatusCode::SERVICE_UNAVAILABLE, "runtime_full", message)
+            }
+            SessionError::StepFailed(_) => ApiError::internal(message),
+        }
     }
 }
 
-/// A JSON body that may be absent: an empty body gives `T::default()` (e.g. `POST …/record`).
-pub struct OptionalJson<T>(pub T);
+impl From<GuidesError> for ApiError {
+    fn from(e: GuidesError) -> Self {
+        let message = e.to_string();
+        match e {
+            GuidesError::NotFound { .. } | GuidesError::VersionNotFound { .. } => {
+                ApiError::not_found(message)
+            }
+            GuidesError::Conflict { latest, .. } => ApiError::conflict("version_conflict", message)
+                .with_details(json!({ "latest_version": latest })),
+            GuidesError::Invalid(g) => g.into(),
+            GuidesError::InvalidInput { field, reason } => ApiError::field(field, reason),
+            GuidesError::Storage(s) => s.into(),
+            GuidesError::Compute(_) => ApiError::internal(message),
+        }
+    }
+}
 
-impl<S, T> FromRequest<S> for OptionalJson<T>
-where
-    S: Send + Sync,
-    T: DeserializeOwned + Default,
-{
-    type Rejection = ApiError;
-
-    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
-        match json_body(req, state, true).await? {
-            Some(bytes) => parse_json(&bytes).map(OptionalJson),
-            None => Ok(OptionalJson(T::default())),
+impl From<TeachError> for ApiError {
+    fn from(e: TeachError) -> Self {
+        let message = e.to_string();
+        match e {
+            TeachError::WrongMode => ApiError::conflict("wrong_mode", message),
+            TeachError::RecordingInProgress { .. } | TeachError::GuideChangeDuringRecording => {
+                ApiError::conflict("recording_in_progress", message)
+            }
+            TeachError::NoGuide | TeachError::NoVirtualMechanism => {
+                ApiError::conflict("no_guide", message)
+            }
+            TeachError::TooClose { .. } => ApiError::conflict("too_close", message),
+            TeachError::NoRecording | TeachError::EmptyRecording => {
+                ApiError::conflict("no_recording", message)
+            }
+            TeachError::TooFewKeyPoints { .. } => ApiError::conflict("too_few_key_points", message),
+            TeachError::InvalidInput { field, reason } => ApiError::field(field, reason),
+            TeachError::Guides(g) => g.into(),
+            TeachError::Session(s) => s.into(),
+            TeachError::Storage(s) => s.into(),
         }
     }
 }

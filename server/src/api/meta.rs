@@ -2,7 +2,8 @@
 //! the viewer bundle.
 
 use super::AppState;
-use super::error::{ApiError, ApiPath};
+use super::error::ApiError;
+use super::extract::ApiPath;
 use axum::Json;
 use axum::Router;
 use axum::extract::State;
@@ -35,7 +36,7 @@ use vguide_shared::protocol::{RobotDescription, Scenario, ScenarioSummary};
         super::sessions::create_session, super::sessions::list_sessions, super::sessions::get_session,
         super::sessions::delete_session, super::sessions::step, super::sessions::set_mode,
         super::sessions::set_guide, super::sessions::set_operator, super::sessions::set_gains,
-        super::sessions::reset, super::sessions::record, super::sessions::finish, super::sessions::cancel,
+        super::sessions::reset, super::teach::record, super::teach::finish, super::teach::cancel,
         super::ws::upgrade,
         robot, scenarios, scenario, healthz, metrics,
     ),

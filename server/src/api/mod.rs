@@ -1,22 +1,29 @@
-//! The HTTP + WebSocket API (DESIGN §6). [`app`] builds the router that `main` serves and
-//! that tests start on an ephemeral port.
+//! The HTTP + WebSocket API (docs/architecture.md, "REST and WebSocket contract"): routing,
+//! extraction and the mapping of domain errors to HTTP — nothing else. The domain lives in
+//! [`crate::session`], [`crate::guides`] and [`crate::teaching`]. [`app`] builds the router that
+//! `main` serves and that tests start on an ephemeral port.
 
 pub mod error;
+pub mod extract;
 pub mod guides;
 pub mod meta;
 pub mod sessions;
 pub mod teach;
 pub mod ws;
 
+pub use extract::bearer;
+
+use crate::compute::Compute;
 use crate::config::Config;
+use crate::guides::Guides;
 use crate::metrics::Metrics;
 use crate::robot::{RobotModel, Shape};
 use crate::scenario::Scenarios;
 use crate::session::SessionManager;
 use crate::storage::Storage;
+use crate::teaching::Teaching;
 use axum::Router;
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
-use axum::http::{HeaderMap, StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::Response;
 use error::ApiError;
@@ -29,7 +36,9 @@ use vguide_shared::protocol::{RobotDescription, RobotShape};
 pub struct AppInner {
     pub config: Config,
     pub storage: Arc<dyn Storage>,
-    pub sessions: SessionManager,
+    pub sessions: Arc<SessionManager>,
+    pub guides: Arc<Guides>,
+    pub teaching: Teaching,
     pub robot: Arc<RobotModel>,
     pub robot_description: RobotDescription,
     pub scenarios: Scenarios,
@@ -41,16 +50,26 @@ pub struct AppInner {
 pub type AppState = Arc<AppInner>;
 
 impl AppInner {
-    /// Builds the state: default robot, scenarios, real-time workers.
+    /// Builds the state: default robot, scenarios, real-time workers, the domain services.
     pub fn new(config: Config, storage: Arc<dyn Storage>) -> std::io::Result<AppState> {
         let robot = Arc::new(RobotModel::ur5e());
-        let workers = config
-            .rt_workers
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()));
-        let sessions = SessionManager::new(robot.clone(), config.max_sessions, workers)?;
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        let workers = config.rt_workers.unwrap_or(cores);
+        let sessions = Arc::new(SessionManager::new(
+            robot.clone(),
+            config.max_sessions,
+            workers,
+        )?);
+        let guides = Arc::new(Guides::new(
+            storage.clone(),
+            sessions.clone(),
+            Compute::new(cores),
+        ));
         Ok(Arc::new(Self {
             robot_description: describe_robot(&robot),
             scenarios: Scenarios::builtin(&robot),
+            teaching: Teaching::new(guides.clone(), storage.clone()),
+            guides,
             robot,
             sessions,
             storage,
@@ -59,38 +78,6 @@ impl AppInner {
             started: Instant::now(),
         }))
     }
-
-    /// With `--api-token`, guide mutations need it.
-    pub fn authorize_guide_mutation(&self, headers: &HeaderMap) -> Result<(), ApiError> {
-        let Some(expected) = &self.config.api_token else {
-            return Ok(());
-        };
-        match bearer(headers) {
-            None => Err(ApiError::new(
-                StatusCode::UNAUTHORIZED,
-                "unauthorized",
-                "guide mutations need the server's API token: `Authorization: Bearer <token>`",
-            )),
-            Some(t) if crate::session::tokens_equal(t, expected) => Ok(()),
-            Some(_) => Err(ApiError::new(
-                StatusCode::FORBIDDEN,
-                "forbidden",
-                "wrong API token",
-            )),
-        }
-    }
-}
-
-/// The `Authorization: Bearer …` token, if any.
-pub fn bearer(headers: &HeaderMap) -> Option<&str> {
-    headers
-        .get(header::AUTHORIZATION)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| {
-            v.strip_prefix("Bearer ")
-                .or_else(|| v.strip_prefix("bearer "))
-        })
-        .map(str::trim)
 }
 
 fn describe_robot(m: &RobotModel) -> RobotDescription {
@@ -151,6 +138,8 @@ pub fn app(state: AppState) -> Router {
     let api = Router::new()
         .merge(guides::routes())
         .merge(sessions::routes())
+        .merge(teach::routes())
+        .merge(ws::routes())
         .merge(meta::api_routes())
         .route_layer(tracked())
         .fallback(|| async { ApiError::not_found("no such API route") });

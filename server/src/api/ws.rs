@@ -6,16 +6,17 @@
 //! interval skips ticks, so frames are dropped rather than queued. The real-time loop never
 //! waits on a client; it only publishes snapshots.
 
-use super::error::{ApiError, ApiPath, ApiQuery};
-use super::sessions::validate_operator;
-use super::{AppState, teach};
+use super::AppState;
+use super::error::ApiError;
+use super::extract::{ApiPath, ApiQuery};
 use crate::rt::Command;
-use crate::session::{Access, Session};
+use crate::session::{Access, Session, operator_action};
 use axum::extract::State;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::Response;
+use axum::routing::get;
 use futures_util::{SinkExt, StreamExt};
 use serde::Deserialize;
 use std::sync::Arc;
@@ -23,6 +24,10 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
 use vguide_shared::protocol::{ClientMessage, OperatorInput, PROTOCOL_VERSION, ServerMessage};
+
+pub fn routes() -> axum::Router<AppState> {
+    axum::Router::new().route("/sessions/{id}/ws", get(upgrade))
+}
 
 /// Query of the upgrade request.
 #[derive(Debug, Default, Deserialize, utoipa::IntoParams)]
@@ -93,6 +98,7 @@ pub async fn upgrade(
     if q.token.is_some() && access != Access::Operator {
         s.authorize(q.token.as_deref())?;
     }
+
     let ws = ws.map_err(|e| ApiError::new(e.status(), "not_a_websocket", e.body_text()))?;
     Ok(ws
         .max_message_size(MAX_MESSAGE_BYTES)
@@ -117,7 +123,13 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
         can_control: access == Access::Operator,
         rate_hz: rate,
         robot: state.robot_description.clone(),
-        guide: s.teach.lock().await.guide.as_ref().map(|g| (**g).clone()),
+        guide: s
+            .teach
+            .lock()
+            .await
+            .guide
+            .as_ref()
+            .map(|g| (*g.version).clone()),
         scenario: s.scenario.as_ref().map(|sc| sc.name.clone()),
     };
     // Writer: frames at the client's rate, events, replies.
@@ -268,6 +280,7 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
             continue;
         }
         if let Err(e) = handle(&state, &s, cm).await {
+            let e = ApiError::from(e);
             let _ = reply_tx.try_send(error(e.code, e.message));
         }
     }
@@ -276,33 +289,39 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
     state.metrics.ws_clients.fetch_sub(1, Ordering::Relaxed);
 }
 
-async fn handle(state: &AppState, s: &Arc<Session>, cm: ClientMessage) -> Result<(), ApiError> {
+/// A control message from the operator, applied through the same domain calls as REST.
+async fn handle(
+    state: &AppState,
+    s: &Arc<Session>,
+    cm: ClientMessage,
+) -> Result<(), crate::teaching::TeachError> {
+    let t = &state.teaching;
     match cm {
         ClientMessage::Hand { hand_pose } => {
-            let a = validate_operator(&OperatorInput {
+            let a = operator_action(&OperatorInput {
                 wrench: None,
                 hand_pose: Some(hand_pose),
             })?;
-            s.send(Command::SetOperator(a))
+            Ok(s.send(Command::SetOperator(a))?)
         }
         ClientMessage::Wrench { wrench } => {
-            let a = validate_operator(&OperatorInput {
+            let a = operator_action(&OperatorInput {
                 wrench: Some(wrench),
                 hand_pose: None,
             })?;
-            s.send(Command::SetOperator(a))
+            Ok(s.send(Command::SetOperator(a))?)
         }
-        ClientMessage::Release => s.send(Command::SetOperator(
+        ClientMessage::Release => Ok(s.send(Command::SetOperator(
             crate::control::OperatorAction::Released,
-        )),
-        ClientMessage::Mode { mode } => s.send(Command::SetMode(mode)),
-        ClientMessage::Record { request } => teach::record(s, request.unwrap_or_default())
-            .await
-            .map(|_| ()),
-        ClientMessage::Finish { request } => teach::finish(state, s, request.unwrap_or_default())
-            .await
-            .map(|_| ()),
-        ClientMessage::Cancel => teach::cancel(state, s).await,
+        ))?),
+        ClientMessage::Mode { mode } => Ok(s.send(Command::SetMode(mode))?),
+        ClientMessage::Record { request } => {
+            t.record(s, request.unwrap_or_default()).await.map(|_| ())
+        }
+        ClientMessage::Finish { request } => {
+            t.finish(s, request.unwrap_or_default()).await.map(|_| ())
+        }
+        ClientMessage::Cancel => t.cancel(s).await,
         ClientMessage::Auth { .. } | ClientMessage::Rate { .. } => Ok(()),
     }
 }

@@ -1,114 +1,25 @@
-//! Persistence of guides, their immutable versions and recordings, behind a small trait so a
-//! PostgreSQL backend can follow. The SQLite backend runs in WAL mode with foreign keys and
-//! `synchronous = FULL`: a write is acknowledged only after it is on disk, so it survives
-//! `kill -9` and power loss.
+//! The SQLite backend (sqlx): one file, WAL mode, foreign keys, `synchronous = FULL` — a write
+//! is acknowledged only after it is on disk, so it survives `kill -9` and power loss. Writers
+//! take the write lock up front (`BEGIN IMMEDIATE`), so concurrent writers queue on the busy
+//! timeout instead of failing a read-then-write upgrade with "database is locked".
 
-use serde::Serialize;
+use super::{
+    Fut, NewVersion, RecordingRow, Storage, StorageError, json, kind_name, now_rfc3339, param,
+    parse, to_version,
+};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{Row, SqlitePool};
-use std::future::Future;
 use std::path::Path;
-use std::pin::Pin;
 use std::str::FromStr;
 use std::time::Duration;
-use vguide_shared::protocol::{Change, GuideSummary, GuideVersion, RecordingKind, VersionSummary};
-use vguide_shared::{GuideSpec, KeyPoint, Parameterization};
+use vguide_shared::protocol::{GuideSummary, GuideVersion, VersionSummary};
 
-/// Storage failures.
-#[derive(Debug, thiserror::Error)]
-pub enum StorageError {
-    /// The guide does not exist.
-    #[error("guide {id} not found")]
-    NotFound { id: i64 },
-    /// Another writer created a version first (optimistic concurrency).
-    #[error("guide {id} is at version {latest}, not {expected}")]
-    Conflict { id: i64, expected: u32, latest: u32 },
-    /// The database failed.
-    #[error("database error: {0}")]
-    Database(#[from] sqlx::Error),
-    /// A stored row could not be decoded.
-    #[error("corrupt row: {0}")]
-    Corrupt(String),
-}
-
-/// A boxed future of a storage call.
-pub type Fut<'a, T> = Pin<Box<dyn Future<Output = Result<T, StorageError>> + Send + 'a>>;
-
-/// A version to store: a validated spec and what changed.
-#[derive(Clone, Debug)]
-pub struct NewVersion {
-    pub spec: GuideSpec,
-    pub s_max: f64,
-    pub change: Change,
-    pub programming_time_s: Option<f64>,
-}
-
-/// A finished or cancelled recording.
-#[derive(Clone, Debug, Serialize)]
-pub struct RecordingRow {
-    pub session_id: String,
-    pub kind: RecordingKind,
-    pub points: Vec<KeyPoint>,
-    pub s: Vec<f64>,
-    pub started_at_s: Option<f64>,
-    pub finished_at_s: Option<f64>,
-    pub finished: bool,
-    pub guide: Option<(i64, u32)>,
-}
-
-/// What the server needs from a database.
-pub trait Storage: Send + Sync {
-    /// Creates a guide with its version 1.
-    fn create_guide<'a>(&'a self, name: &'a str, v: NewVersion) -> Fut<'a, GuideVersion>;
-    /// Appends version `base + 1`; `Conflict` unless the latest version is `base`.
-    fn append_version(&self, id: i64, base: u32, v: NewVersion) -> Fut<'_, GuideVersion>;
-    /// The latest version of a guide.
-    fn latest(&self, id: i64) -> Fut<'_, Option<GuideVersion>>;
-    /// One version of a guide.
-    fn version(&self, id: i64, version: u32) -> Fut<'_, Option<GuideVersion>>;
-    /// All guides, by id.
-    fn list_guides(&self) -> Fut<'_, Vec<GuideSummary>>;
-    /// All versions of a guide (None if the guide does not exist).
-    fn list_versions(&self, id: i64) -> Fut<'_, Option<Vec<VersionSummary>>>;
-    /// Deletes a guide and its versions; false if it did not exist.
-    fn delete_guide(&self, id: i64) -> Fut<'_, bool>;
-    /// Stores a recording; returns its id.
-    fn save_recording(&self, r: RecordingRow) -> Fut<'_, i64>;
-    /// Number of stored recordings (metrics, tests).
-    fn count_recordings(&self) -> Fut<'_, i64>;
-    /// Flushes and closes (checkpoints the WAL).
-    fn close(&self) -> Fut<'_, ()>;
-}
-
-/// RFC 3339 UTC timestamp of now, millisecond precision.
-pub fn now_rfc3339() -> String {
-    let now = time::OffsetDateTime::now_utc();
-    let now = now
-        .replace_nanosecond(now.millisecond() as u32 * 1_000_000)
-        .unwrap_or(now);
-    now.format(&time::format_description::well_known::Rfc3339)
-        .unwrap_or_else(|_| now.unix_timestamp().to_string())
-}
+/// How long a writer waits for the write lock before giving up.
+const BUSY_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// SQLite through sqlx.
 pub struct SqliteStorage {
     pool: SqlitePool,
-}
-
-fn json<T: Serialize>(v: &T) -> Result<String, StorageError> {
-    serde_json::to_string(v).map_err(|e| StorageError::Corrupt(e.to_string()))
-}
-
-fn parse<T: serde::de::DeserializeOwned>(s: &str) -> Result<T, StorageError> {
-    serde_json::from_str(s).map_err(|e| StorageError::Corrupt(e.to_string()))
-}
-
-fn param(s: &str) -> Result<Parameterization, StorageError> {
-    match s {
-        "chord" => Ok(Parameterization::Chord),
-        "arc_length" => Ok(Parameterization::ArcLength),
-        other => Err(StorageError::Corrupt(format!("parameterization {other}"))),
-    }
 }
 
 const VERSION_COLUMNS: &str = "g.id, g.name, v.version, v.key_points, v.lever_arm_m, \
@@ -132,8 +43,16 @@ fn version_row(r: &sqlx::sqlite::SqliteRow) -> Result<GuideVersion, StorageError
 impl SqliteStorage {
     /// Opens (creating if missing) the database file and runs the migrations.
     pub async fn open(path: &Path) -> Result<Self, StorageError> {
-        let url = format!("sqlite://{}", path.display());
-        Self::connect(&url, 4).await
+        Self::connect(&format!("sqlite://{}", path.display()), 4).await
+    }
+
+    /// Opens `sqlite://PATH` or `sqlite::memory:`.
+    pub async fn connect_url(url: &str) -> Result<Self, StorageError> {
+        if url.trim_start_matches("sqlite:").starts_with(":memory:") {
+            Self::in_memory().await
+        } else {
+            Self::connect(url, 4).await
+        }
     }
 
     /// A private in-memory database (tests).
@@ -148,12 +67,12 @@ impl SqliteStorage {
             .journal_mode(SqliteJournalMode::Wal)
             .synchronous(SqliteSynchronous::Full)
             .foreign_keys(true)
-            .busy_timeout(Duration::from_secs(5));
+            .busy_timeout(BUSY_TIMEOUT);
         let pool = SqlitePoolOptions::new()
             .max_connections(max)
             .connect_with(opts)
             .await?;
-        sqlx::migrate!("./migrations")
+        sqlx::migrate!("./migrations/sqlite")
             .run(&pool)
             .await
             .map_err(|e| StorageError::Database(e.into()))?;
@@ -187,31 +106,10 @@ impl SqliteStorage {
     }
 }
 
-fn to_version(
-    id: i64,
-    name: String,
-    version: u32,
-    created_at: String,
-    v: NewVersion,
-) -> GuideVersion {
-    GuideVersion {
-        id,
-        name,
-        version,
-        key_points: v.spec.key_points,
-        lever_arm_m: v.spec.lever_arm_m,
-        parameterization: v.spec.parameterization,
-        s_max: v.s_max,
-        created_at,
-        change: v.change,
-        programming_time_s: v.programming_time_s,
-    }
-}
-
 impl Storage for SqliteStorage {
     fn create_guide<'a>(&'a self, name: &'a str, v: NewVersion) -> Fut<'a, GuideVersion> {
         Box::pin(async move {
-            let mut tx = self.pool.begin().await?;
+            let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
             let now = now_rfc3339();
             let id: i64 =
                 sqlx::query("INSERT INTO guides (name, created_at) VALUES (?, ?) RETURNING id")
@@ -228,7 +126,7 @@ impl Storage for SqliteStorage {
 
     fn append_version(&self, id: i64, base: u32, v: NewVersion) -> Fut<'_, GuideVersion> {
         Box::pin(async move {
-            let mut tx = self.pool.begin().await?;
+            let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
             let row = sqlx::query(
                 "SELECT g.name, MAX(v.version) AS latest FROM guides g \
                  JOIN guide_versions v ON v.guide_id = g.id WHERE g.id = ? GROUP BY g.id",
@@ -353,11 +251,7 @@ impl Storage for SqliteStorage {
 
     fn save_recording(&self, r: RecordingRow) -> Fut<'_, i64> {
         Box::pin(async move {
-            let kind = match r.kind {
-                RecordingKind::KeyPoints => "key_points",
-                RecordingKind::Orientation => "orientation",
-                RecordingKind::Portion => "portion",
-            };
+            let kind = kind_name(r.kind);
             let id: i64 = sqlx::query(
                 "INSERT INTO recordings (session_id, kind, points, s, started_at_s, finished_at_s, \
                  outcome, guide_id, guide_version, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) \

@@ -1,0 +1,194 @@
+//! Extractors whose rejections are [`ApiError`]s (JSON bodies, queries, paths), and the
+//! access extractors: [`Operator`] (the operator of the session in the path) and
+//! [`GuideWriter`] (the server's API token, when one is set). Access is checked before the
+//! body is read, so a call without credentials is 401/403 whatever its body.
+
+use super::AppState;
+use super::error::ApiError;
+use crate::session::Session;
+use axum::extract::rejection::{BytesRejection, QueryRejection};
+use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::http::request::Parts;
+use axum::http::{HeaderMap, StatusCode, header};
+use serde::de::DeserializeOwned;
+use std::sync::Arc;
+
+/// The `Authorization: Bearer …` token, if any.
+pub fn bearer(headers: &HeaderMap) -> Option<&str> {
+    headers
+        .get(header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| {
+            v.strip_prefix("Bearer ")
+                .or_else(|| v.strip_prefix("bearer "))
+        })
+        .map(str::trim)
+}
+
+/// The session named by the path's `{id}`, with the caller proven to be its operator
+/// (`Authorization: Bearer <operator_token>`).
+pub struct Operator(pub Arc<Session>);
+
+impl FromRequestParts<AppState> for Operator {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
+        let ApiPath(id) = ApiPath::<String>::from_request_parts(parts, state).await?;
+        let s = state.sessions.get(&id)?;
+        s.authorize(bearer(&parts.headers))?;
+        Ok(Operator(s))
+    }
+}
+
+/// A caller allowed to write guides: anyone without `--api-token`, else its bearer.
+pub struct GuideWriter;
+
+impl FromRequestParts<AppState> for GuideWriter {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
+        crate::auth::check_api_token(state.config.api_token.as_deref(), bearer(&parts.headers))?;
+        Ok(GuideWriter)
+    }
+}
+
+/// JSON body extractor whose rejections are [`ApiError`]s: 415 without a JSON content type,
+/// 413 over the body limit, 400 for malformed JSON, 422 naming the field for a type error.
+pub struct ApiJson<T>(pub T);
+
+/// Reads a JSON request body: `Ok(None)` for an empty body without a content type when
+/// `allow_empty`, 415 for another content type, 413 over the body limit.
+async fn json_body<S: Send + Sync>(
+    req: Request,
+    state: &S,
+    allow_empty: bool,
+) -> Result<Option<bytes::Bytes>, ApiError> {
+    let content_type = req
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .map(str::to_owned);
+    let bytes = bytes::Bytes::from_request(req, state)
+        .await
+        .map_err(|e: BytesRejection| {
+            if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                ApiError::new(
+                    StatusCode::PAYLOAD_TOO_LARGE,
+                    "body_too_large",
+                    e.body_text(),
+                )
+            } else {
+                ApiError::bad_request("bad_body", e.body_text())
+            }
+        })?;
+    let empty = bytes.iter().all(u8::is_ascii_whitespace);
+    match content_type {
+        Some(ct) if ct.starts_with("application/json") => {
+            Ok((!(empty && allow_empty)).then_some(bytes))
+        }
+        None if empty && allow_empty => Ok(None),
+        _ => Err(ApiError::new(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "unsupported_media_type",
+            if allow_empty {
+                "expected `Content-Type: application/json` or an empty body"
+            } else {
+                "expected `Content-Type: application/json`"
+            },
+        )),
+    }
+}
+
+impl<S, T> FromRequest<S> for ApiJson<T>
+where
+    S: Send + Sync,
+    T: DeserializeOwned,
+{
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+        let bytes = json_body(req, state, false).await?.unwrap_or_default();
+        parse_json(&bytes).map(ApiJson)
+    }
+}
+
+/// Deserializes with the path of the failing field.
+pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    let de = &mut serde_json::Deserializer::from_slice(bytes);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        // A number JSON cannot hold in f64 (e.g. 1e999): a bad value, not bad syntax.
+        let out_of_range = inner.to_string().starts_with("number out of range");
+        if (inner.is_syntax() || inner.is_eof()) && !out_of_range {
+            ApiError::bad_request("malformed_json", format!("malformed JSON: {inner}"))
+        } else {
+            let field = if path == "." {
+                "body".to_string()
+            } else {
+                path
+            };
+            ApiError::field(field, inner.to_string())
+        }
+    })
+}
+
+/// Query-string extractor with [`ApiError`] rejections (400 naming the parameter).
+pub struct ApiQuery<T>(pub T);
+
+impl<S, T> FromRequestParts<S> for ApiQuery<T>
+where
+    S: Send + Sync,
+    T: DeserializeOwned,
+{
+    type Rejection = ApiError;
+
+    async fn from_request_parts(
+        parts: &mut axum::http::request::Parts,
+        state: &S,
+    ) -> Result<Self, Self::Rejection> {
+        axum::extract::Query::<T>::from_request_parts(parts, state)
+            .await
+            .map(|q| ApiQuery(q.0))
+            .map_err(|e: QueryRejection| ApiError::bad_request("invalid_query", e.body_text()))
+    }
+}
+
+/// Path extractor with [`ApiError`] rejections (400, or 404 for an id that cannot exist).
+pub struct ApiPath<T>(pub T);
+
+impl<S, T> FromRequestParts<S> for ApiPath<T>
+where
+    S: Send + Sync,
+    T: DeserializeOwned + Send,
+{
+    type Rejection = ApiError;
+
+    async fn from_request_parts(
+        parts: &mut axum::http::request::Parts,
+        state: &S,
+    ) -> Result<Self, Self::Rejection> {
+        axum::extract::Path::<T>::from_request_parts(parts, state)
+            .await
+            .map(|p| ApiPath(p.0))
+            .map_err(|e| ApiError::bad_request("invalid_path", e.body_text()))
+    }
+}
+
+/// A JSON body that may be absent: an empty body gives `T::default()` (e.g. `POST …/record`).
+pub struct OptionalJson<T>(pub T);
+
+impl<S, T> FromRequest<S> for OptionalJson<T>
+where
+    S: Send + Sync,
+    T: DeserializeOwned + Default,
+{
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+        match json_body(req, state, true).await? {
+            Some(bytes) => parse_json(&bytes).map(OptionalJson),
+            None => Ok(OptionalJson(T::default())),
+        }
+    }
+}

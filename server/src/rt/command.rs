@@ -1,0 +1,94 @@
+//! What crosses into a session's real-time core ([`Command`]) and what comes out of it every
+//! tick ([`Snapshot`]).
+
+use super::FAULTS_KEPT;
+use crate::control::{ActiveGuide, OperatorAction};
+use crate::robot::DOF;
+use nalgebra::Isometry3;
+use std::sync::Arc;
+use vguide_shared::KeyPoint;
+use vguide_shared::protocol::{Fault, Gains, GuideRef, HandPose, Mode, TickStats};
+
+/// A command for a session's real-time core.
+#[derive(Debug)]
+pub enum Command {
+    SetMode(Mode),
+    SetOperator(OperatorAction),
+    /// Attach, replace (hot swap) or detach the guide.
+    SetGuide(Option<Arc<ActiveGuide>>),
+    SetGains(Gains),
+    /// Teleport the arm to a configuration at rest (scenario start, tests).
+    SetConfiguration([f64; DOF]),
+    /// Push the tool pose into the sample queue every `period_ticks` ticks.
+    StartSampling {
+        period_ticks: u32,
+    },
+    StopSampling,
+}
+
+/// Everything the outside sees of a session, copied out every tick. Fixed size, `Copy`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Snapshot {
+    pub tick: u64,
+    pub time_s: f64,
+    pub mode: Mode,
+    pub guide: Option<GuideRef>,
+    pub q: [f64; DOF],
+    pub dq: [f64; DOF],
+    pub world_from_tcp: Isometry3<f64>,
+    pub tool_twist: [f64; 6],
+    pub vm: Option<crate::control::VmSample>,
+    pub force: [f64; 6],
+    pub beta: f64,
+    pub operator_wrench: [f64; 6],
+    pub hand: Option<HandPose>,
+    pub stats: TickStats,
+    pub faults: [Option<Fault>; FAULTS_KEPT],
+    pub fault_count: u64,
+    pub world_from_link: [Isometry3<f64>; DOF],
+    pub sampling: bool,
+}
+
+impl Default for Snapshot {
+    fn default() -> Self {
+        Self {
+            tick: 0,
+            time_s: 0.0,
+            mode: Mode::Free,
+            guide: None,
+            q: [0.0; DOF],
+            dq: [0.0; DOF],
+            world_from_tcp: Isometry3::identity(),
+            tool_twist: [0.0; 6],
+            vm: None,
+            force: [0.0; 6],
+            beta: 0.0,
+            operator_wrench: [0.0; 6],
+            hand: None,
+            stats: TickStats::default(),
+            faults: [None; FAULTS_KEPT],
+            fault_count: 0,
+            world_from_link: [Isometry3::identity(); DOF],
+            sampling: false,
+        }
+    }
+}
+
+impl Snapshot {
+    /// Faults, oldest first.
+    pub fn fault_list(&self) -> Vec<Fault> {
+        let n = (self.fault_count as usize).min(FAULTS_KEPT);
+        let start = self.fault_count as usize % FAULTS_KEPT;
+        (0..n)
+            .filter_map(|k| self.faults[(start + FAULTS_KEPT - n + k) % FAULTS_KEPT])
+            .collect()
+    }
+
+    /// The TCP pose as a key point.
+    pub fn tool_pose(&self) -> KeyPoint {
+        KeyPoint::new(
+            self.world_from_tcp.translation.vector,
+            *self.world_from_tcp.rotation.quaternion(),
+        )
+    }
+}

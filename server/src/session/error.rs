@@ -1,0 +1,38 @@
+//! What can go wrong with a session, in domain terms (the API maps these to HTTP once, in
+//! `api/error.rs`).
+
+/// A session operation failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SessionError {
+    /// No session with this id on this server.
+    #[error("session {id} not found")]
+    NotFound { id: String },
+    /// The real-time core's command queue is full (it drains 1 kHz; retry).
+    #[error("the session's command queue is full; retry")]
+    QueueFull,
+    /// `step` on a session that runs in real time.
+    #[error("only sessions with `clock: manual` can be stepped; this one runs in real time")]
+    NotManual,
+    /// An input value is out of range; `field` names it.
+    #[error("{field}: {reason}")]
+    InvalidInput { field: String, reason: String },
+    /// The session table is full.
+    #[error("the server holds at most {max} sessions; delete one first")]
+    TooManySessions { max: usize },
+    /// Every real-time worker is full.
+    #[error("no real-time worker has room")]
+    RuntimeFull,
+    /// The blocking task that stepped a manual session failed.
+    #[error("stepping the session failed: {0}")]
+    StepFailed(String),
+}
+
+impl SessionError {
+    /// An out-of-range input naming its field.
+    pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self::InvalidInput {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+}

@@ -1,0 +1,160 @@
+//! The server's sessions: creation (a real-time core on a worker, or a manual worker of its
+//! own), lookup, removal.
+
+use super::{Session, SessionError, Teach, Views};
+use crate::auth::random_hex;
+use crate::robot::{RobotModel, UR5E_HOME_Q};
+use crate::rt::{Command, ManualClock, Runtime, SessionCore, SessionShared, Worker};
+use crate::scenario::ScenarioDef;
+use std::collections::HashMap;
+use std::sync::atomic::AtomicU64;
+use std::sync::{Arc, Mutex, RwLock};
+use tokio::sync::broadcast;
+use vguide_shared::protocol::{ClockKind, Gains, Mode};
+
+/// All sessions of the server.
+pub struct SessionManager {
+    sessions: RwLock<HashMap<String, Arc<Session>>>,
+    max_sessions: usize,
+    runtime: Runtime,
+    pub robot: Arc<RobotModel>,
+}
+
+/// How to create a session.
+pub struct NewSession {
+    pub clock: ClockKind,
+    pub gains: Gains,
+    pub mode: Mode,
+    pub scenario: Option<Arc<ScenarioDef>>,
+}
+
+impl SessionManager {
+    /// Starts `workers` real-time worker threads.
+    pub fn new(
+        robot: Arc<RobotModel>,
+        max_sessions: usize,
+        workers: usize,
+    ) -> std::io::Result<Self> {
+        Ok(Self {
+            sessions: RwLock::new(HashMap::new()),
+            max_sessions,
+            runtime: Runtime::start(workers, max_sessions)?,
+            robot,
+        })
+    }
+
+    pub fn get(&self, id: &str) -> Result<Arc<Session>, SessionError> {
+        self.sessions
+            .read()
+            .unwrap_or_else(|p| p.into_inner())
+            .get(id)
+            .cloned()
+            .ok_or_else(|| SessionError::NotFound { id: id.into() })
+    }
+
+    /// Every session, by id.
+    pub fn list(&self) -> Vec<Arc<Session>> {
+        let mut v: Vec<_> = self
+            .sessions
+            .read()
+            .unwrap_or_else(|p| p.into_inner())
+            .values()
+            .cloned()
+            .collect();
+        v.sort_by(|a, b| a.id.cmp(&b.id));
+        v
+    }
+
+    pub fn len(&self) -> usize {
+        self.sessions
+            .read()
+            .unwrap_or_else(|p| p.into_inner())
+            .len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Creates a session at rest in its start configuration.
+    pub fn create(&self, new: NewSession) -> Result<Arc<Session>, SessionError> {
+        let mut map = self.sessions.write().unwrap_or_else(|p| p.into_inner());
+        if map.len() >= self.max_sessions {
+            return Err(SessionError::TooManySessions {
+                max: self.max_sessions,
+            });
+        }
+        let start_q = new.scenario.as_ref().map_or(UR5E_HOME_Q, |s| s.start_q);
+        let shared = SessionShared::new();
+        let core = Box::new(SessionCore::new(
+            self.robot.clone(),
+            new.gains,
+            start_q,
+            shared.clone(),
+        ));
+        shared
+            .send(Command::SetMode(new.mode))
+            .map_err(|_| SessionError::QueueFull)?;
+        let manual = match new.clock {
+            ClockKind::Manual => {
+                let mut w = Worker::new(ManualClock::default(), 1);
+                w.push(core);
+                Some(Arc::new(Mutex::new(w)))
+            }
+            ClockKind::Realtime => {
+                self.runtime
+                    .add(core)
+                    .map_err(|_| SessionError::RuntimeFull)?;
+                None
+            }
+        };
+        let (events, _) = broadcast::channel(256);
+        let session = Arc::new(Session {
+            id: random_hex(16),
+            token: random_hex(32),
+            clock: new.clock,
+            shared,
+            manual,
+            teach: tokio::sync::Mutex::new(Teach::default()),
+            views: Mutex::new(Views::default()),
+            revision: AtomicU64::new(0),
+            frame_cache: Mutex::new(None),
+            events,
+            scenario: new.scenario,
+            start_q,
+        });
+        map.insert(session.id.clone(), session.clone());
+        Ok(session)
+    }
+
+    /// Removes a session and stops its real-time core.
+    pub fn remove(&self, id: &str) -> Option<Arc<Session>> {
+        let s = self
+            .sessions
+            .write()
+            .unwrap_or_else(|p| p.into_inner())
+            .remove(id)?;
+        s.shared.request_stop();
+        Some(s)
+    }
+
+    /// Sessions whose attached guide is guide `id` (the caller checks `follow_latest`).
+    pub fn with_guide(&self, id: i64) -> Vec<Arc<Session>> {
+        self.list()
+            .into_iter()
+            .filter(|s| s.rt_guide().is_some_and(|g| g.id == id))
+            .collect()
+    }
+
+    /// Sessions per real-time worker.
+    pub fn worker_loads(&self) -> Vec<usize> {
+        self.runtime.loads()
+    }
+
+    /// Stops every session and the workers.
+    pub fn shutdown(&self) {
+        for s in self.list() {
+            s.shared.request_stop();
+        }
+    }
+}

@@ -1,0 +1,317 @@
+//! Sessions as the server sees them (docs/architecture.md, "Domain"): the real-time core's
+//! handle, the operator token, the attached guide version, the teaching state and the state
+//! frames. A session knows nothing of HTTP; its operations return [`SessionError`].
+
+mod error;
+mod manager;
+mod operator;
+mod recording;
+
+pub use error::SessionError;
+pub use manager::{NewSession, SessionManager};
+pub use operator::{
+    MAX_HAND_POSITION_M, MAX_OPERATOR_WRENCH, check_configuration, operator_action,
+};
+pub use recording::Recording;
+
+use crate::auth::{AuthError, tokens_equal};
+use crate::control::ActiveGuide;
+use crate::robot::DOF;
+use crate::rt::{Command, ManualClock, SessionShared, Snapshot, Worker};
+use crate::scenario::ScenarioDef;
+use serde_json::json;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use tokio::sync::broadcast;
+use vguide_shared::protocol::{
+    ClockKind, GuideMetrics, GuideRef, GuideVersion, Mode, OperatorState, RecordingState,
+    ServerMessage, SessionState, VmState,
+};
+use vguide_shared::{KeyPoint, quat};
+
+/// On-demand records closer than this (coupled distance, m) to the previous one are rejected;
+/// continuous samples closer than this to the last kept one are skipped.
+pub const MIN_RECORD_SPACING_M: f64 = 0.002;
+/// Most ticks one `step` call may run (10 simulated minutes).
+pub const MAX_STEP_TICKS: u64 = 600_000;
+
+/// A guide version with its built spline, as a session holds it: the version object for
+/// clients and the [`ActiveGuide`] the real-time core follows. Built once per version (the
+/// guides module caches them).
+#[derive(Clone, Debug)]
+pub struct BuiltGuide {
+    pub version: Arc<GuideVersion>,
+    pub active: Arc<ActiveGuide>,
+}
+
+impl BuiltGuide {
+    /// `(id, version)`.
+    pub fn key(&self) -> (i64, u32) {
+        (self.version.id, self.version.version)
+    }
+}
+
+/// The teaching state of a session (behind an async mutex: one teaching call at a time).
+#[derive(Debug, Default)]
+pub struct Teach {
+    /// The attached guide version.
+    pub guide: Option<BuiltGuide>,
+    /// Follow new versions of the attached guide (false when a version was pinned).
+    pub follow_latest: bool,
+    pub recording: Option<Recording>,
+}
+
+impl Teach {
+    /// The lever arm in effect: the attached guide's, else the default.
+    pub fn lever_arm_m(&self) -> f64 {
+        self.guide
+            .as_ref()
+            .map_or(vguide_shared::guide::DEFAULT_LEVER_ARM_M, |g| {
+                g.version.lever_arm_m
+            })
+    }
+}
+
+/// One session.
+pub struct Session {
+    pub id: String,
+    token: String,
+    pub clock: ClockKind,
+    pub shared: Arc<SessionShared>,
+    manual: Option<Arc<Mutex<Worker<ManualClock>>>>,
+    pub teach: tokio::sync::Mutex<Teach>,
+    /// What frames show of `teach` (kept in step by the teaching calls).
+    views: Mutex<Views>,
+    revision: AtomicU64,
+    frame_cache: Mutex<Option<(u64, u64, Arc<str>)>>,
+    pub events: broadcast::Sender<ServerMessage>,
+    pub scenario: Option<Arc<ScenarioDef>>,
+    pub start_q: [f64; DOF],
+}
+
+#[derive(Default)]
+struct Views {
+    recording: Option<RecordingState>,
+    metrics: Option<GuideMetrics>,
+}
+
+/// What a token allows on a session's WebSocket.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    Operator,
+    Observer,
+}
+
+impl Session {
+    /// The operator check: the session's token, else 401-like (none) or 403-like (wrong).
+    pub fn authorize(&self, bearer: Option<&str>) -> Result<(), AuthError> {
+        match bearer {
+            None => Err(AuthError::MissingOperatorToken),
+            Some(t) if tokens_equal(t, &self.token) => Ok(()),
+            Some(_) => Err(AuthError::WrongOperatorToken),
+        }
+    }
+
+    /// Access level of a token (for WebSockets, where observers are allowed).
+    pub fn access(&self, token: Option<&str>) -> Access {
+        match token {
+            Some(t) if tokens_equal(t, &self.token) => Access::Operator,
+            _ => Access::Observer,
+        }
+    }
+
+    /// The operator token (only the creator learns it).
+    pub fn operator_token(&self) -> &str {
+        &self.token
+    }
+
+    /// Queues a command for the real-time core.
+    pub fn send(&self, cmd: Command) -> Result<(), SessionError> {
+        self.shared.send(cmd).map_err(|_| SessionError::QueueFull)
+    }
+
+    pub fn snapshot(&self) -> Snapshot {
+        self.shared.snapshot()
+    }
+
+    /// Steps a manual-clock session by `ticks` (off the async threads).
+    pub async fn step(&self, ticks: u64) -> Result<Snapshot, SessionError> {
+        let Some(worker) = self.manual.clone() else {
+            return Err(SessionError::NotManual);
+        };
+        if ticks == 0 || ticks > MAX_STEP_TICKS {
+            return Err(SessionError::invalid(
+                "ticks",
+                format!("must be within 1 ‥ {MAX_STEP_TICKS}"),
+            ));
+        }
+        let snap = tokio::task::spawn_blocking(move || {
+            let mut w = worker.lock().unwrap_or_else(|p| p.into_inner());
+            for _ in 0..ticks {
+                w.run_period();
+            }
+            *w.sessions()[0].last()
+        })
+        .await
+        .map_err(|e| SessionError::StepFailed(e.to_string()))?;
+        self.absorb_samples().await;
+        Ok(snap)
+    }
+
+    /// Lets queued commands take effect before answering: a manual session runs one tick
+    /// (a realtime one runs its next tick within 1 ms anyway).
+    pub async fn settle(&self) -> Result<(), SessionError> {
+        if self.clock == ClockKind::Manual {
+            self.step(1).await?;
+        }
+        Ok(())
+    }
+
+    /// Queues a command and lets it take effect ([`Self::settle`]).
+    pub async fn command(&self, cmd: Command) -> Result<(), SessionError> {
+        self.send(cmd)?;
+        self.settle().await
+    }
+
+    /// The current state, continuous-recording samples absorbed first.
+    pub async fn current_state(&self) -> SessionState {
+        self.absorb_samples().await;
+        self.state(&self.snapshot())
+    }
+
+    /// Moves continuous-recording samples from the real-time queue into the recording.
+    pub async fn absorb_samples(&self) {
+        let mut buf = Vec::new();
+        self.shared.drain_samples(&mut buf);
+        if buf.is_empty() {
+            return;
+        }
+        let time_s = self.snapshot().time_s;
+        let mut teach = self.teach.lock().await;
+        let lever = teach.lever_arm_m();
+        if let Some(rec) = teach.recording.as_mut() {
+            rec.extend_samples(&buf, lever, time_s);
+        }
+        self.publish_recording(&teach);
+    }
+
+    /// Updates what frames show of the recording and tells WebSocket clients.
+    pub fn publish_recording(&self, teach: &Teach) {
+        let view = teach.recording.as_ref().map(Recording::view);
+        self.views
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .recording = view.clone();
+        self.revision.fetch_add(1, Ordering::Relaxed);
+        let _ = self
+            .events
+            .send(ServerMessage::RecordingChanged { recording: view });
+    }
+
+    /// Recomputes the scenario metrics (paper Sec. 8.3) shown in frames for `guide` (none
+    /// without a scenario or a guide).
+    pub fn refresh_metrics(&self, guide: Option<&BuiltGuide>) {
+        let m = match (&self.scenario, guide) {
+            (Some(sc), Some(g)) => Some(sc.metrics(&g.active.spline, g.version.programming_time_s)),
+            _ => None,
+        };
+        self.views.lock().unwrap_or_else(|p| p.into_inner()).metrics = m;
+        self.revision.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Attaches (or hot-swaps to) a guide version; `follow` makes the session follow new
+    /// versions of that guide. Tells WebSocket clients and refreshes the metrics.
+    pub fn attach(
+        &self,
+        teach: &mut Teach,
+        guide: Option<BuiltGuide>,
+        follow: bool,
+    ) -> Result<(), SessionError> {
+        self.send(Command::SetGuide(guide.as_ref().map(|g| g.active.clone())))?;
+        teach.follow_latest = follow && guide.is_some();
+        let _ = self.events.send(ServerMessage::GuideChanged {
+            guide: guide.as_ref().map(|g| (*g.version).clone()),
+        });
+        self.refresh_metrics(guide.as_ref());
+        teach.guide = guide;
+        Ok(())
+    }
+
+    /// The session state (REST and WebSocket frames share it) from a real-time snapshot.
+    pub fn state(&self, snap: &Snapshot) -> SessionState {
+        let views = self.views.lock().unwrap_or_else(|p| p.into_inner());
+        let tool = snap.tool_pose();
+        SessionState {
+            id: self.id.clone(),
+            mode: snap.mode,
+            clock: self.clock,
+            guide: snap.guide,
+            tick: snap.tick,
+            time_s: snap.time_s,
+            q: snap.q,
+            dq: snap.dq,
+            tool,
+            tool_twist: snap.tool_twist,
+            vm: snap.vm.map(|vm| VmState {
+                s: vm.s,
+                s_dot: vm.s_dot,
+                position: vm.position.into(),
+                orientation: quat::to_wxyz(&vm.orientation),
+            }),
+            force: snap.force,
+            beta: snap.beta,
+            operator: OperatorState {
+                wrench: snap.operator_wrench,
+                hand_pose: snap.hand,
+            },
+            stats: snap.stats,
+            faults: snap.fault_list(),
+            fault_count: snap.fault_count,
+            links: snap
+                .world_from_link
+                .iter()
+                .map(|t| KeyPoint::new(t.translation.vector, *t.rotation.quaternion()))
+                .collect(),
+            recording: views.recording.clone(),
+            metrics: views.metrics,
+        }
+    }
+
+    /// The current state as a WebSocket `state` frame, serialized once per tick and shared
+    /// by every viewer of the session.
+    pub fn state_frame(&self) -> Arc<str> {
+        let snap = self.snapshot();
+        let rev = self.revision.load(Ordering::Relaxed);
+        let mut cache = self.frame_cache.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some((tick, r, frame)) = cache.as_ref()
+            && *tick == snap.tick
+            && *r == rev
+        {
+            return frame.clone();
+        }
+        let server_time_ms = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64() * 1e3);
+        let msg = ServerMessage::State {
+            state: self.state(&snap),
+            server_time_ms,
+        };
+        let frame: Arc<str> = serde_json::to_string(&msg)
+            .unwrap_or_else(|e| {
+                json!({"type": "error", "code": "internal", "message": e.to_string()}).to_string()
+            })
+            .into();
+        *cache = Some((snap.tick, rev, frame.clone()));
+        frame
+    }
+
+    /// Current mode (from the real-time core).
+    pub fn mode(&self) -> Mode {
+        self.snapshot().mode
+    }
+
+    /// The guide attached in the real-time core.
+    pub fn rt_guide(&self) -> Option<GuideRef> {
+        self.snapshot().guide
+    }
+}

@@ -1,0 +1,320 @@
+//! The teaching workflow (paper Sec. 7.4 and 8; docs/architecture.md, "Domain"), shared by
+//! REST and WebSocket:
+//!
+//! - **phase 1 / One Shot** (`free`): each record adds the tool pose as a key point; finish
+//!   builds a guide (a new guide, or a new version of the session's guide);
+//! - **phase 2** (`guided_translation` on a guide): each record teaches the tool orientation
+//!   at the current s_vm (Sec. 7.3); finish makes the 6D version;
+//! - **refinement** (`soft`): records (on demand or sampled continuously) form a new portion;
+//!   finish applies Sec. 7.2.
+//!
+//! Finish hot-swaps the new version into the session and stores the programming time (first
+//! record → finish, session time) with it. Recordings are stored, finished or cancelled.
+
+mod error;
+
+pub use error::TeachError;
+
+use crate::guides::{Edit, EditContext, Guides};
+use crate::rt::Command;
+use crate::session::{BuiltGuide, MIN_RECORD_SPACING_M, Recording, Session, Teach};
+use crate::storage::{RecordingRow, Storage};
+use std::sync::Arc;
+use vguide_shared::GuideSpec;
+use vguide_shared::guide::{DEFAULT_LEVER_ARM_M, coupled_distance};
+use vguide_shared::protocol::{
+    FinishRequest, GuideSource, GuideVersion, Mode, RecordRequest, RecordingKind, RecordingState,
+};
+
+/// The teaching domain service.
+pub struct Teaching {
+    guides: Arc<Guides>,
+    storage: Arc<dyn Storage>,
+}
+
+/// What a record in `mode` records, when the request does not say.
+fn kind_for(mode: Mode) -> Result<RecordingKind, TeachError> {
+    match mode {
+        Mode::Free => Ok(RecordingKind::KeyPoints),
+        Mode::GuidedTranslation => Ok(RecordingKind::Orientation),
+        Mode::Soft => Ok(RecordingKind::Portion),
+        Mode::Guided => Err(TeachError::WrongMode),
+    }
+}
+
+/// A continuous sampling period, validated.
+fn sample_period(kind: RecordingKind, p: Option<f64>) -> Result<Option<f64>, TeachError> {
+    match p {
+        Some(_) if kind == RecordingKind::Orientation => Err(TeachError::InvalidInput {
+            field: "sample_period_s",
+            reason: "orientations are taught on demand, not sampled".into(),
+        }),
+        Some(p) if !(p.is_finite() && (0.001..=10.0).contains(&p)) => {
+            Err(TeachError::InvalidInput {
+                field: "sample_period_s",
+                reason: format!("must be within 0.001 ‥ 10 s, got {p}"),
+            })
+        }
+        other => Ok(other),
+    }
+}
+
+impl Teaching {
+    pub fn new(guides: Arc<Guides>, storage: Arc<dyn Storage>) -> Self {
+        Self { guides, storage }
+    }
+
+    /// Attaches a guide version (`None` detaches; `follow`: follow its new versions);
+    /// refused while a recording is in progress.
+    pub async fn attach(
+        &self,
+        s: &Session,
+        guide: Option<BuiltGuide>,
+        follow: bool,
+    ) -> Result<(), TeachError> {
+        let mut teach = s.teach.lock().await;
+        if teach.recording.is_some() {
+            return Err(TeachError::GuideChangeDuringRecording);
+        }
+        s.attach(&mut teach, guide, follow)?;
+        Ok(())
+    }
+
+    /// The record button: validates everything first (a rejected record changes nothing),
+    /// then records the tool pose or starts continuous sampling.
+    pub async fn record(
+        &self,
+        s: &Session,
+        req: RecordRequest,
+    ) -> Result<RecordingState, TeachError> {
+        s.absorb_samples().await;
+        let mut teach = s.teach.lock().await;
+        let snap = s.snapshot();
+        let kind = match (req.kind, &teach.recording) {
+            (Some(k), _) => k,
+            (None, Some(r)) => r.kind,
+            (None, None) => kind_for(snap.mode)?,
+        };
+        if let Some(r) = &teach.recording
+            && r.kind != kind
+        {
+            return Err(TeachError::RecordingInProgress { kind: r.kind });
+        }
+        if matches!(kind, RecordingKind::Orientation | RecordingKind::Portion)
+            && teach.guide.is_none()
+        {
+            return Err(TeachError::NoGuide);
+        }
+        let period = sample_period(kind, req.sample_period_s)?;
+        let tool = snap.tool_pose();
+        let s_vm = match (period, kind) {
+            (None, RecordingKind::Orientation) => {
+                Some(snap.vm.ok_or(TeachError::NoVirtualMechanism)?.s)
+            }
+            _ => None,
+        };
+        if period.is_none()
+            && kind != RecordingKind::Orientation
+            && let Some(last) = teach.recording.as_ref().and_then(|r| r.points.last())
+            && coupled_distance(last, &tool, teach.lever_arm_m()) < MIN_RECORD_SPACING_M
+        {
+            return Err(TeachError::TooClose {
+                spacing_mm: MIN_RECORD_SPACING_M * 1e3,
+            });
+        }
+        if let Some(p) = period {
+            s.send(Command::StartSampling {
+                period_ticks: (p * 1000.0).round() as u32,
+            })?;
+        }
+        let rec = teach.recording.get_or_insert_with(|| Recording::new(kind));
+        match period {
+            Some(p) => rec.sample_period_s = Some(p),
+            None => {
+                if let Some(sv) = s_vm {
+                    rec.s.push(sv);
+                }
+                rec.points.push(tool);
+            }
+        }
+        if rec.started_at_s.is_none() {
+            rec.started_at_s = Some(snap.time_s);
+        }
+        let view = rec.view();
+        s.publish_recording(&teach);
+        Ok(view)
+    }
+
+    /// Cancel: the recording is stored as cancelled and dropped.
+    pub async fn cancel(&self, s: &Session) -> Result<(), TeachError> {
+        s.absorb_samples().await;
+        let mut teach = s.teach.lock().await;
+        stop_sampling(s, &teach)?;
+        let rec = teach.recording.take().ok_or(TeachError::NoRecording)?;
+        let time_s = s.snapshot().time_s;
+        s.publish_recording(&teach);
+        drop(teach);
+        self.store(s, rec, time_s, None).await
+    }
+
+    /// Finish: build or refine the guide, store the version with its programming time,
+    /// hot-swap it into this session, store the recording.
+    pub async fn finish(
+        &self,
+        s: &Session,
+        req: FinishRequest,
+    ) -> Result<GuideVersion, TeachError> {
+        s.absorb_samples().await;
+        let mut teach = s.teach.lock().await;
+        stop_sampling(s, &teach)?;
+        // Samples taken between the last absorb and the stop.
+        let mut late = Vec::new();
+        s.shared.drain_samples(&mut late);
+        let time_s = s.snapshot().time_s;
+        let lever = teach.lever_arm_m();
+        let rec = teach.recording.as_mut().ok_or(TeachError::NoRecording)?;
+        rec.extend_samples(&late, lever, time_s);
+        let rec = rec.clone();
+        if rec.points.is_empty() {
+            return Err(TeachError::EmptyRecording);
+        }
+        let ctx = EditContext {
+            programming_time_s: rec.started_at_s.map(|t0| time_s - t0),
+            skip_session: Some(&s.id),
+        };
+        let made = match rec.kind {
+            RecordingKind::KeyPoints => self.finish_key_points(&teach, &rec, &req, ctx).await?,
+            RecordingKind::Orientation => {
+                let base = teach.guide.clone().ok_or(TeachError::NoGuide)?;
+                let taught = rec
+                    .s
+                    .iter()
+                    .zip(&rec.points)
+                    .map(|(&sv, kp)| (sv.clamp(0.0, base.version.s_max), kp.orientation))
+                    .collect();
+                let edit = Edit::TeachOrientations {
+                    taught,
+                    insert_threshold_m: req.insert_threshold_m,
+                };
+                self.guides.edit_from(&base, edit, ctx).await?
+            }
+            RecordingKind::Portion => {
+                let base = teach.guide.clone().ok_or(TeachError::NoGuide)?;
+                let edit = Edit::Refine {
+                    portion: rec.points.clone(),
+                    alpha_1: req.alpha,
+                    alpha_2: req.alpha,
+                };
+                self.guides.edit_from(&base, edit, ctx).await?
+            }
+        };
+        // Hot-swap the new version into this session (followers got it already; this also
+        // covers a new guide and a session pinned to a version).
+        if teach.guide.as_ref().map(BuiltGuide::key) != Some(made.key()) {
+            let follow = teach.follow_latest
+                || teach
+                    .guide
+                    .as_ref()
+                    .is_none_or(|g| g.version.id != made.version.id);
+            s.attach(&mut teach, Some(made.clone()), follow)?;
+        }
+        teach.recording = None;
+        s.publish_recording(&teach);
+        drop(teach);
+        self.store(s, rec, time_s, Some(made.key())).await?;
+        Ok((*made.version).clone())
+    }
+
+    /// Phase 1: a new guide, or a new version of the session's guide.
+    async fn finish_key_points(
+        &self,
+        teach: &Teach,
+        rec: &Recording,
+        req: &FinishRequest,
+        ctx: EditContext<'_>,
+    ) -> Result<BuiltGuide, TeachError> {
+        if rec.points.len() < 2 {
+            return Err(TeachError::TooFewKeyPoints {
+                got: rec.points.len(),
+                need: 2,
+            });
+        }
+        let base = teach.guide.as_ref().filter(|_| !req.new_guide);
+        let spec = GuideSpec {
+            key_points: rec.points.clone(),
+            lever_arm_m: req
+                .lever_arm_m
+                .or(base.map(|b| b.version.lever_arm_m))
+                .unwrap_or(DEFAULT_LEVER_ARM_M),
+            parameterization: req
+                .parameterization
+                .or(base.map(|b| b.version.parameterization))
+                .unwrap_or_default(),
+        };
+        match base {
+            Some(b) => {
+                let spline = self.guides.build(spec).await?;
+                let change = vguide_shared::protocol::Change::Recorded {
+                    key_points: rec.points.len(),
+                };
+                Ok(self
+                    .guides
+                    .commit(
+                        &b.version,
+                        spline,
+                        change,
+                        ctx.programming_time_s,
+                        ctx.skip_session,
+                    )
+                    .await?)
+            }
+            None => {
+                let name = req
+                    .name
+                    .as_deref()
+                    .map(str::trim)
+                    .filter(|n| !n.is_empty())
+                    .map(str::to_string)
+                    .unwrap_or_else(|| format!("recording {}", crate::storage::now_rfc3339()));
+                Ok(self
+                    .guides
+                    .create(&name, spec, GuideSource::Recording, ctx.programming_time_s)
+                    .await?)
+            }
+        }
+    }
+
+    /// Stores a finished (with the version it made) or cancelled recording.
+    async fn store(
+        &self,
+        s: &Session,
+        rec: Recording,
+        finished_at_s: f64,
+        made: Option<(i64, u32)>,
+    ) -> Result<(), TeachError> {
+        self.storage
+            .save_recording(RecordingRow {
+                session_id: s.id.clone(),
+                kind: rec.kind,
+                points: rec.points,
+                s: rec.s,
+                started_at_s: rec.started_at_s,
+                finished_at_s: Some(finished_at_s),
+                finished: made.is_some(),
+                guide: made,
+            })
+            .await?;
+        Ok(())
+    }
+}
+
+fn stop_sampling(s: &Session, teach: &Teach) -> Result<(), TeachError> {
+    if teach
+        .recording
+        .as_ref()
+        .is_some_and(|r| r.sample_period_s.is_some())
+    {
+        s.send(Command::StopSampling)?;
+    }
+    Ok(())
+}
