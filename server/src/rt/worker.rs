@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Steps a set of sessions at absolute 1 kHz deadlines. The same code runs on a real-time
-/// thread with [`RealClock`] and on request with [`ManualClock`].
+/// thread with [`RealClock`](super::RealClock) and on request with [`ManualClock`](super::ManualClock).
 pub struct Worker<C: Clock> {
     clock: C,
     sessions: Vec<Box<SessionCore>>,
