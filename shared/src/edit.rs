@@ -234,11 +234,32 @@ pub fn refine_orientation(
     Ok((spec, edits[0]))
 }
 
+/// The s-distance within which a taught orientation goes to base key point `i`:
+/// max(threshold, ¼ · the gap to its nearer neighbour).
+fn capture_radius(knots: &[f64], i: usize, threshold_m: f64) -> f64 {
+    let left = if i > 0 {
+        knots[i] - knots[i - 1]
+    } else {
+        f64::INFINITY
+    };
+    let right = knots.get(i + 1).map_or(f64::INFINITY, |k| k - knots[i]);
+    let gap = left.min(right);
+    if gap.is_finite() {
+        threshold_m.max(0.25 * gap)
+    } else {
+        threshold_m
+    }
+}
+
 /// Sec. 7.3 for a whole phase-2 recording: every taught (s, orientation) is resolved against
 /// the *base* guide (so edits do not compound through re-parameterization): it replaces the
-/// closest key point's orientation within `insert_threshold_m` in s (a later sample wins over
-/// an earlier one for the same key point), else inserts a key point at p(s). Returns the new
-/// spec and, per sample, what it did (indices in the new key set).
+/// orientation of the closest key point in s — a base key point within its capture radius
+/// max(`insert_threshold_m`, ¼ of the gap to its nearer neighbour), or a key point this
+/// recording inserted within `insert_threshold_m` — (a later sample wins over an earlier one
+/// for the same key point), else inserts a key point at p(s). A person teaching "at" a key
+/// point by eye is centimetres off; the relative radius gives the orientation to that key
+/// point instead of inserting a near-duplicate. Returns the new spec and, per sample, what it
+/// did (indices in the new key set).
 pub fn teach_orientations(
     base: &XSpline,
     taught: &[(f64, [f64; 4])],
@@ -267,6 +288,7 @@ pub fn teach_orientations(
         .map(|(i, (kp, &s))| (s, *kp, Some(i)))
         .collect();
     let mut actions: Vec<(usize, bool)> = Vec::with_capacity(taught.len());
+    let mut resolved_s: Vec<f64> = Vec::with_capacity(taught.len());
     for (k, &(s, orientation)) in taught.iter().enumerate() {
         if !s.is_finite() || s < 0.0 || s > base.s_max() {
             return Err(GuideError::InvalidParameter {
@@ -283,36 +305,39 @@ pub fn teach_orientations(
             field: "orientation",
             reason: e.to_string(),
         })?;
-        let closest = (0..knots.len())
-            .min_by(|&a, &b| (knots[a] - s).abs().total_cmp(&(knots[b] - s).abs()))
-            .unwrap_or(0);
-        if (knots[closest] - s).abs() <= insert_threshold_m {
-            let slot = items
-                .iter_mut()
-                .find(|it| it.2 == Some(closest))
-                .expect("base key points are all in the list");
-            slot.1.orientation = probe.orientation;
-            actions.push((closest, false));
+        // The closest key point in s, base or already inserted by this recording.
+        let (slot, gap) = items
+            .iter()
+            .enumerate()
+            .map(|(j, it)| (j, (it.0 - s).abs()))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or((0, f64::INFINITY));
+        let capture = match items[slot].2 {
+            Some(i) => capture_radius(knots, i, insert_threshold_m),
+            None => insert_threshold_m,
+        };
+        if gap <= capture {
+            items[slot].1.orientation = probe.orientation;
+            resolved_s.push(items[slot].0);
+            actions.push((slot, false));
         } else {
             let at = items.partition_point(|it| it.0 <= s);
             items.insert(at, (s, probe, None));
+            resolved_s.push(s);
             actions.push((at, true));
         }
     }
-    // Map each action to its index in the final list.
+    // Each action's index in the final list: find its item by its s (unique: items are
+    // distinct in s, and a replaced item keeps its s).
     let edits = actions
         .iter()
         .enumerate()
-        .map(|(k, &(i, inserted))| {
+        .map(|(k, &(_, inserted))| {
+            let target = if inserted { taught[k].0 } else { resolved_s[k] };
+            let idx = items.iter().position(|it| it.0 == target).unwrap_or(0);
             if inserted {
-                let s = taught[k].0;
-                let idx = items
-                    .iter()
-                    .position(|it| it.2.is_none() && it.0 == s)
-                    .unwrap_or(i);
                 OrientationEdit::Inserted { index: idx }
             } else {
-                let idx = items.iter().position(|it| it.2 == Some(i)).unwrap_or(i);
                 OrientationEdit::Replaced { index: idx }
             }
         })

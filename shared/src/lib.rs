@@ -11,10 +11,12 @@
 //! - [`quat`], [`squad`]: quaternion log/exp/slerp, SQUAD with Eq. (22) intermediates (Sec. 5).
 //! - [`xspline`]: the coupled 6D XSpline, J_s, projection (Sec. 6, Eqs. 43–46).
 //! - [`edit`]: key point edits, Sec. 7.2 and 7.3 refinements.
+//! - [`decimate`]: continuous recordings into key points (Ramer–Douglas–Peucker on poses).
 //! - [`guide`]: serde model and validation with typed errors.
 
 pub mod akima;
 mod arclen;
+pub mod decimate;
 pub mod edit;
 pub mod guide;
 pub mod pchip;

@@ -298,6 +298,11 @@ pub struct RecordingState {
     pub started_at_s: Option<f64>,
     /// Continuous sampling period, s (none: on demand).
     pub sample_period_s: Option<f64>,
+    /// True while continuous samples are being taken (stopped by `…/record/stop`, by the
+    /// operator letting go, or by finish/cancel; `record` with a period starts it again).
+    /// Sampled poses are decimated into key points at finish (docs/guide-math.md).
+    #[serde(default)]
+    pub sampling: bool,
 }
 
 /// `POST …/record` body (all optional).
@@ -740,6 +745,8 @@ pub enum ClientMessage {
     },
     /// Cancel the recording.
     Cancel,
+    /// Stop continuous sampling, keeping the recording (finish or record again later).
+    StopSampling,
     /// Change mode.
     Mode { mode: Mode },
 }

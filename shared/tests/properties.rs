@@ -225,3 +225,41 @@ fn orientation_refinement_replaces_or_inserts() {
     assert_eq!(new.key_points.len(), 6);
     assert!((new.key_points[3].p() - Vector3::new(0.25, 0.0, 0.3)).norm() < 1e-9);
 }
+
+#[test]
+fn phase_two_gives_orientations_to_nearby_key_points_instead_of_near_duplicates() {
+    // Key points 10 cm apart: a person teaching "at" key point 2 by eye is a few cm off.
+    let kps: Vec<KeyPoint> = (0..5)
+        .map(|i| {
+            KeyPoint::new(
+                Vector3::new(0.1 * i as f64, 0.0, 0.3),
+                Quaternion::new(0.0, 1.0, 0.0, 0.0),
+            )
+        })
+        .collect();
+    let x = XSpline::new(&GuideSpec::new(kps)).unwrap();
+    let q = |a: f64| {
+        quat::to_wxyz(
+            &(quat::exp(&Vector3::new(0.0, a, 0.0)) * Quaternion::new(0.0, 1.0, 0.0, 0.0)),
+        )
+    };
+    // 2.2 cm from key point 2 (capture radius ¼ · 10 cm): replaced, not inserted.
+    // 0.25 and 0.256 (midway, 6 mm apart): one inserted key point, the later sample wins.
+    let taught = [(0.222, q(0.1)), (0.25, q(0.2)), (0.256, q(0.3))];
+    let (new, edits) = vguide_shared::teach_orientations(&x, &taught, 0.01).unwrap();
+    assert_eq!(new.key_points.len(), 6, "{edits:?}");
+    assert_eq!(
+        edits[0],
+        vguide_shared::OrientationEdit::Replaced { index: 2 }
+    );
+    assert_eq!(
+        edits[1],
+        vguide_shared::OrientationEdit::Inserted { index: 3 }
+    );
+    assert_eq!(
+        edits[2],
+        vguide_shared::OrientationEdit::Replaced { index: 3 }
+    );
+    assert_eq!(new.key_points[2].orientation, q(0.1));
+    assert_eq!(new.key_points[3].orientation, q(0.3));
+}

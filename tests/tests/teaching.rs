@@ -173,7 +173,12 @@ async fn phase_1_phase_2_refinement_through_the_api() -> anyhow::Result<()> {
     let v3 = s.finish(Some(&json!({ "alpha": 2.0 }))).await?;
     assert_eq!(v3["version"], 3);
     assert_eq!(v3["change"]["kind"], "refined");
-    assert!(v3["change"]["portion_points"].as_u64().unwrap() > 20);
+    // ~150 samples decimated into key points centimetres apart (README "Decisions").
+    let portion_points = v3["change"]["portion_points"].as_u64().unwrap();
+    assert!(
+        (3..=15).contains(&portion_points),
+        "{portion_points} key points from the sampled portion"
+    );
     assert!(v3["programming_time_s"].as_f64().unwrap() > 3.0);
     // The refined guide is hot-swapped into the session.
     assert_eq!(s.state().await?["guide"]["version"], 3);

@@ -192,6 +192,7 @@ impl From<TeachError> for ApiError {
                 ApiError::conflict("no_guide", message)
             }
             TeachError::TooClose { .. } => ApiError::conflict("too_close", message),
+            TeachError::NotSampling => ApiError::conflict("not_sampling", message),
             TeachError::NoRecording | TeachError::EmptyRecording => {
                 ApiError::conflict("no_recording", message)
             }

@@ -36,7 +36,7 @@ use vguide_shared::protocol::{RobotDescription, Scenario, ScenarioSummary};
         super::sessions::create_session, super::sessions::list_sessions, super::sessions::get_session,
         super::sessions::delete_session, super::sessions::step, super::sessions::set_mode,
         super::sessions::set_guide, super::sessions::set_operator, super::sessions::set_gains,
-        super::sessions::reset, super::teach::record, super::teach::finish, super::teach::cancel,
+        super::sessions::reset, super::teach::record, super::teach::finish, super::teach::cancel, super::teach::stop_sampling,
         super::ws::upgrade,
         robot, scenarios, scenario, healthz, metrics,
     ),

@@ -201,11 +201,17 @@ pub async fn set_guide(
     request_body = OperatorInput, security(("operator_token" = [])),
     responses((status = 200, body = SessionState), (status = 422, body = ErrorBody)))]
 pub async fn set_operator(
+    State(state): State<AppState>,
     Operator(s): Operator,
     ApiJson(req): ApiJson<OperatorInput>,
 ) -> Result<Json<SessionState>, ApiError> {
     let action = operator_action(&req)?;
-    command(&s, Command::SetOperator(action)).await
+    let released = action == OperatorAction::Released;
+    s.command(Command::SetOperator(action)).await?;
+    if released {
+        state.teaching.released(&s).await?;
+    }
+    Ok(Json(s.current_state().await))
 }
 
 /// Replace the controller gains.

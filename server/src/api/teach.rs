@@ -18,6 +18,7 @@ pub fn routes() -> Router<AppState> {
         .route("/sessions/{id}/record", post(record))
         .route("/sessions/{id}/record/finish", post(finish))
         .route("/sessions/{id}/record/cancel", post(cancel))
+        .route("/sessions/{id}/record/stop", post(stop_sampling))
 }
 
 /// The record button (see the teaching workflow in the README).
@@ -57,4 +58,15 @@ pub async fn cancel(
 ) -> Result<StatusCode, ApiError> {
     state.teaching.cancel(&s).await?;
     Ok(StatusCode::NO_CONTENT)
+}
+
+/// Stop continuous sampling; the recording stays (finish it, or record again to resume).
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/record/stop", tag = "teaching", params(("id" = String, Path)),
+    security(("operator_token" = [])),
+    responses((status = 200, body = RecordingState), (status = 409, body = ErrorBody)))]
+pub async fn stop_sampling(
+    State(state): State<AppState>,
+    Operator(s): Operator,
+) -> Result<Json<RecordingState>, ApiError> {
+    Ok(Json(state.teaching.stop_sampling(&s).await?))
 }

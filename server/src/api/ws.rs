@@ -150,6 +150,10 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
             tokio::select! {
                 _ = interval.tick() => {
                     let snap = ws_session.snapshot();
+                    if snap.sampling {
+                        // Continuous samples into the recording, so viewers see it grow.
+                        ws_session.absorb_samples().await;
+                    }
                     if snap.mode != last_mode {
                         last_mode = snap.mode;
                         if sink.send(text(&ServerMessage::ModeChanged { mode: snap.mode })).await.is_err() { break; }
@@ -311,9 +315,13 @@ async fn handle(
             })?;
             Ok(s.send(Command::SetOperator(a))?)
         }
-        ClientMessage::Release => Ok(s.send(Command::SetOperator(
-            crate::control::OperatorAction::Released,
-        ))?),
+        ClientMessage::Release => {
+            s.send(Command::SetOperator(
+                crate::control::OperatorAction::Released,
+            ))?;
+            t.released(s).await
+        }
+        ClientMessage::StopSampling => t.stop_sampling(s).await.map(|_| ()),
         ClientMessage::Mode { mode } => Ok(s.send(Command::SetMode(mode))?),
         ClientMessage::Record { request } => {
             t.record(s, request.unwrap_or_default()).await.map(|_| ())

@@ -17,6 +17,8 @@ pub struct Recording {
     pub started_at_s: Option<f64>,
     /// Continuous sampling period, s (None: on demand).
     pub sample_period_s: Option<f64>,
+    /// Continuous samples are being taken now.
+    pub sampling: bool,
 }
 
 impl Recording {
@@ -28,6 +30,7 @@ impl Recording {
             s: Vec::new(),
             started_at_s: None,
             sample_period_s: None,
+            sampling: false,
         }
     }
 
@@ -39,7 +42,22 @@ impl Recording {
             s: self.s.clone(),
             started_at_s: self.started_at_s,
             sample_period_s: self.sample_period_s,
+            sampling: self.sampling,
         }
+    }
+
+    /// The key points this recording makes: on-demand records as they are, continuous
+    /// samples decimated (Ramer–Douglas–Peucker in the coupled metric, docs/guide-math.md).
+    pub fn key_points(&self, lever_arm_m: f64) -> Vec<KeyPoint> {
+        if self.sample_period_s.is_none() {
+            return self.points.clone();
+        }
+        vguide_shared::decimate::decimate(
+            &self.points,
+            lever_arm_m,
+            vguide_shared::decimate::DEFAULT_DECIMATION_TOLERANCE_M,
+            vguide_shared::decimate::DEFAULT_MAX_KEY_SPACING_M,
+        )
     }
 
     /// Appends continuous samples, skipping those within [`MIN_RECORD_SPACING_M`] of the last.

@@ -34,6 +34,9 @@ pub enum TeachError {
     /// Finish or cancel without a recording.
     #[error("nothing was recorded: press record first")]
     NoRecording,
+    /// Stop sampling when nothing is being sampled.
+    #[error("no continuous sampling is running")]
+    NotSampling,
     /// Finish with an empty recording.
     #[error("the recording is empty")]
     EmptyRecording,

@@ -129,7 +129,10 @@ impl Teaching {
         }
         let rec = teach.recording.get_or_insert_with(|| Recording::new(kind));
         match period {
-            Some(p) => rec.sample_period_s = Some(p),
+            Some(p) => {
+                rec.sample_period_s = Some(p);
+                rec.sampling = true;
+            }
             None => {
                 if let Some(sv) = s_vm {
                     rec.s.push(sv);
@@ -145,11 +148,44 @@ impl Teaching {
         Ok(view)
     }
 
+    /// Stops continuous sampling and keeps the recording (finish it, or `record` with a
+    /// period to sample again).
+    pub async fn stop_sampling(&self, s: &Session) -> Result<RecordingState, TeachError> {
+        s.absorb_samples().await;
+        let mut teach = s.teach.lock().await;
+        if !teach.recording.as_ref().is_some_and(|r| r.sampling) {
+            return Err(TeachError::NotSampling);
+        }
+        halt_sampling(s, &mut teach)?;
+        s.publish_recording(&teach);
+        teach
+            .recording
+            .as_ref()
+            .map(Recording::view)
+            .ok_or(TeachError::NotSampling)
+    }
+
+    /// The operator let go of the tool: continuous sampling stops (so it does not record the
+    /// arm settling); the recording stays.
+    pub async fn released(&self, s: &Session) -> Result<(), TeachError> {
+        let sampling = s
+            .teach
+            .lock()
+            .await
+            .recording
+            .as_ref()
+            .is_some_and(|r| r.sampling);
+        if sampling {
+            self.stop_sampling(s).await?;
+        }
+        Ok(())
+    }
+
     /// Cancel: the recording is stored as cancelled and dropped.
     pub async fn cancel(&self, s: &Session) -> Result<(), TeachError> {
         s.absorb_samples().await;
         let mut teach = s.teach.lock().await;
-        stop_sampling(s, &teach)?;
+        halt_sampling(s, &mut teach)?;
         let rec = teach.recording.take().ok_or(TeachError::NoRecording)?;
         let time_s = s.snapshot().time_s;
         s.publish_recording(&teach);
@@ -166,15 +202,10 @@ impl Teaching {
     ) -> Result<GuideVersion, TeachError> {
         s.absorb_samples().await;
         let mut teach = s.teach.lock().await;
-        stop_sampling(s, &teach)?;
-        // Samples taken between the last absorb and the stop.
-        let mut late = Vec::new();
-        s.shared.drain_samples(&mut late);
+        halt_sampling(s, &mut teach)?;
         let time_s = s.snapshot().time_s;
         let lever = teach.lever_arm_m();
-        let rec = teach.recording.as_mut().ok_or(TeachError::NoRecording)?;
-        rec.extend_samples(&late, lever, time_s);
-        let rec = rec.clone();
+        let rec = teach.recording.clone().ok_or(TeachError::NoRecording)?;
         if rec.points.is_empty() {
             return Err(TeachError::EmptyRecording);
         }
@@ -201,7 +232,7 @@ impl Teaching {
             RecordingKind::Portion => {
                 let base = teach.guide.clone().ok_or(TeachError::NoGuide)?;
                 let edit = Edit::Refine {
-                    portion: rec.points.clone(),
+                    portion: rec.key_points(lever),
                     alpha_1: req.alpha,
                     alpha_2: req.alpha,
                 };
@@ -233,15 +264,17 @@ impl Teaching {
         req: &FinishRequest,
         ctx: EditContext<'_>,
     ) -> Result<BuiltGuide, TeachError> {
-        if rec.points.len() < 2 {
+        let key_points = rec.key_points(teach.lever_arm_m());
+        if key_points.len() < 2 {
             return Err(TeachError::TooFewKeyPoints {
-                got: rec.points.len(),
+                got: key_points.len(),
                 need: 2,
             });
         }
         let base = teach.guide.as_ref().filter(|_| !req.new_guide);
+        let n = key_points.len();
         let spec = GuideSpec {
-            key_points: rec.points.clone(),
+            key_points,
             lever_arm_m: req
                 .lever_arm_m
                 .or(base.map(|b| b.version.lever_arm_m))
@@ -254,9 +287,7 @@ impl Teaching {
         match base {
             Some(b) => {
                 let spline = self.guides.build(spec).await?;
-                let change = vguide_shared::protocol::Change::Recorded {
-                    key_points: rec.points.len(),
-                };
+                let change = vguide_shared::protocol::Change::Recorded { key_points: n };
                 Ok(self
                     .guides
                     .commit(
@@ -308,13 +339,19 @@ impl Teaching {
     }
 }
 
-fn stop_sampling(s: &Session, teach: &Teach) -> Result<(), TeachError> {
-    if teach
-        .recording
-        .as_ref()
-        .is_some_and(|r| r.sample_period_s.is_some())
-    {
+/// Stops continuous sampling if it runs and moves the samples taken since the last absorb
+/// into the recording.
+fn halt_sampling(s: &Session, teach: &mut Teach) -> Result<(), TeachError> {
+    let lever = teach.lever_arm_m();
+    let Some(rec) = teach.recording.as_mut() else {
+        return Ok(());
+    };
+    if rec.sampling {
         s.send(Command::StopSampling)?;
+        rec.sampling = false;
     }
+    let mut late = Vec::new();
+    s.shared.drain_samples(&mut late);
+    rec.extend_samples(&late, lever, s.snapshot().time_s);
     Ok(())
 }
