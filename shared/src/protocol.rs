@@ -743,3 +743,39 @@ pub enum ClientMessage {
     /// Change mode.
     Mode { mode: Mode },
 }
+
+// ---------------------------------------------------------------------------------------------
+// Reply types the viewer reads that had no shared type before (added with the viewer's typed
+// REST client, `web/src/api/`). Wire formats are those the server already sends.
+// ---------------------------------------------------------------------------------------------
+
+/// One row of `GET /api/v1/sessions`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct SessionInfo {
+    pub id: String,
+    pub clock: ClockKind,
+    pub mode: Mode,
+    /// The session's guide version, if any.
+    pub guide: Option<GuideRef>,
+    pub tick: u64,
+    /// The session's scenario (`GET /api/v1/scenarios/{name}`), if any.
+    pub scenario: Option<String>,
+}
+
+/// The body of every REST error: `{ "error": { "code", "message", "details"? } }`, as far as
+/// a client reads it (`details`, a JSON object that names the offending field, is left out;
+/// the server's `ErrorBody` documents it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ErrorReply {
+    pub error: ErrorReplyDetail,
+}
+
+/// `{ code, message }` of an [`ErrorReply`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ErrorReplyDetail {
+    /// Machine-readable, e.g. `stale_version`, `invalid_field`.
+    pub code: String,
+    /// For people.
+    pub message: String,
+}

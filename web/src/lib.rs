@@ -6,20 +6,36 @@
 //! teaching workflow, plots and statistics, and keeps a read-only `window.vguideStatus`
 //! (`{ connected, frames, guide_version, session, … }`) current for browser tests.
 //!
-//! The camera, meshes, scene and model are plain Rust (unit-tested on the host); the app,
-//! renderer and network code exist only on `wasm32`.
+//! Layout (docs/architecture.md):
+//! - [`model`]: what the viewer knows; [`history`]: undo / redo with [`history::EditOrigin`].
+//! - [`panels`] and [`view3d`]: draw the model and return [`action::Action`]s, which
+//!   [`app::AppState`] applies after drawing.
+//! - [`api`]: the one typed REST client; [`source`]: the session's data behind the
+//!   [`source::DataSource`] trait (the live WebSocket now, a replay later).
+//! - [`camera`], [`mesh`], [`scene`]: the 3D scene as plain Rust; `render.rs` draws it (wgpu).
+//!
+//! Everything but the eframe glue, the renderer, the browser transports and the pacing probe
+//! builds on the host and is unit-tested there (`cargo test -p vguide-web`); the panels run
+//! in a headless egui context.
 
+pub mod action;
+pub mod api;
+pub mod app;
 pub mod camera;
+pub mod history;
 pub mod mesh;
 pub mod model;
+pub mod panels;
 pub mod scene;
+pub mod source;
+pub mod status;
+pub mod timing;
+pub mod view3d;
 
 #[cfg(target_arch = "wasm32")]
-mod app;
-#[cfg(target_arch = "wasm32")]
-mod net;
-#[cfg(target_arch = "wasm32")]
 mod pacing;
+#[cfg(target_arch = "wasm32")]
+mod platform;
 #[cfg(target_arch = "wasm32")]
 mod render;
 

@@ -9,7 +9,7 @@
 //! main thread is blocked), so it is measured directly: each frame posts a zero-delay
 //! timer, which runs as soon as the main thread is free again, after the commit.
 
-use crate::app::now_ms;
+use crate::platform::now_ms;
 use std::cell::Cell;
 use std::rc::Rc;
 use wasm_bindgen::JsCast;

@@ -13,11 +13,10 @@ use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post, put};
-use serde::Serialize;
 use std::sync::Arc;
 use vguide_shared::protocol::{
-    AttachGuide, ClockKind, CreateSession, FinishRequest, Gains, GuideRef, GuideVersion, Mode,
-    ModeRequest, OperatorInput, RecordRequest, RecordingState, ResetRequest, SessionCreated,
+    AttachGuide, ClockKind, CreateSession, FinishRequest, Gains, GuideVersion, ModeRequest,
+    OperatorInput, RecordRequest, RecordingState, ResetRequest, SessionCreated, SessionInfo,
     SessionState, StepRequest,
 };
 
@@ -35,17 +34,6 @@ pub fn routes() -> Router<AppState> {
         .route("/sessions/{id}/record/finish", post(finish))
         .route("/sessions/{id}/record/cancel", post(cancel))
         .route("/sessions/{id}/ws", get(super::ws::upgrade))
-}
-
-/// One row of `GET /api/v1/sessions`.
-#[derive(Serialize, utoipa::ToSchema)]
-pub struct SessionInfo {
-    pub id: String,
-    pub clock: ClockKind,
-    pub mode: Mode,
-    pub guide: Option<GuideRef>,
-    pub tick: u64,
-    pub scenario: Option<String>,
 }
 
 fn operator(state: &AppState, id: &str, headers: &HeaderMap) -> Result<Arc<Session>, ApiError> {

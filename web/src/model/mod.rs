@@ -1,102 +1,26 @@
 //! The viewer's state, independent of egui: what the server said, the guide evaluated locally
 //! with `vguide-shared` (the same math as the server), edit previews, the fading ghost of the
-//! previous version, plots, undo/redo. `App::logic` feeds it; `App::ui` draws it.
+//! previous version, plots, undo/redo. The app feeds it (`app::AppState`); the panels and the
+//! 3D view draw it and return actions.
 
-use nalgebra::Vector3;
+mod guide_view;
+mod plots;
+
+pub use guide_view::GuideView;
+pub use plots::{PLOT_WINDOW_S, Plots};
+
+use crate::history::{EditOrigin, History};
 use std::collections::VecDeque;
 use vguide_shared::protocol::{
-    GuideVersion, RecordingState, RobotDescription, Scenario, ServerMessage, SessionState,
-    VersionSummary,
+    GuideVersion, RecordingState, RobotDescription, Scenario, ServerMessage, SessionInfo,
+    SessionState, VersionSummary,
 };
-use vguide_shared::quat::Quat;
-use vguide_shared::{GuideSpec, KeyPoint, XSpline};
+use vguide_shared::{GuideSpec, KeyPoint};
 
 /// How long the previous version stays as a fading ghost, s.
 pub const GHOST_FADE_S: f64 = 4.0;
-/// Plot window, s.
-pub const PLOT_WINDOW_S: f64 = 10.0;
-
-/// A guide evaluated for drawing.
-#[derive(Clone, Debug)]
-pub struct GuideView {
-    pub version: GuideVersion,
-    /// Dense samples of X(s): position and orientation.
-    pub samples: Vec<(Vector3<f64>, Quat)>,
-    /// Set when the spec is invalid (e.g. a preview dragged onto a neighbour).
-    pub error: Option<String>,
-}
-
-impl GuideView {
-    /// Evaluates a version (about one sample per 2 mm, 64 ‥ 2000 samples).
-    pub fn new(version: GuideVersion) -> Self {
-        let spec = version.spec();
-        Self::from_spec(version, &spec)
-    }
-
-    /// A preview: `base` with another spec.
-    pub fn preview(base: &GuideVersion, spec: &GuideSpec) -> Self {
-        let mut v = base.clone();
-        v.key_points = spec.key_points.clone();
-        Self::from_spec(v, spec)
-    }
-
-    fn from_spec(version: GuideVersion, spec: &GuideSpec) -> Self {
-        match XSpline::new(spec) {
-            Ok(x) => {
-                let n = ((x.s_max() / 0.002) as usize).clamp(64, 2000);
-                let samples = (0..=n)
-                    .map(|k| x.pose(x.s_max() * k as f64 / n as f64))
-                    .collect();
-                Self {
-                    version,
-                    samples,
-                    error: None,
-                }
-            }
-            Err(e) => Self {
-                version,
-                samples: Vec::new(),
-                error: Some(e.to_string()),
-            },
-        }
-    }
-}
-
-/// Rolling time series for the plots.
-#[derive(Clone, Debug, Default)]
-pub struct Plots {
-    pub time_s: VecDeque<f64>,
-    pub force_n: VecDeque<f64>,
-    pub deviation_m: VecDeque<f64>,
-    pub s_vm_m: VecDeque<f64>,
-}
-
-impl Plots {
-    pub fn push(&mut self, st: &SessionState) {
-        if self.time_s.back().is_some_and(|&t| st.time_s < t) {
-            // The session was reset or replaced: start over.
-            *self = Plots::default();
-        }
-        let f = Vector3::new(st.force[0], st.force[1], st.force[2]).norm();
-        let dev = st.vm.map_or(0.0, |vm| {
-            (Vector3::from(st.tool.position) - Vector3::from(vm.position)).norm()
-        });
-        self.time_s.push_back(st.time_s);
-        self.force_n.push_back(f);
-        self.deviation_m.push_back(dev);
-        self.s_vm_m.push_back(st.vm.map_or(f64::NAN, |vm| vm.s));
-        while self
-            .time_s
-            .front()
-            .is_some_and(|&t| t < st.time_s - PLOT_WINDOW_S)
-        {
-            self.time_s.pop_front();
-            self.force_n.pop_front();
-            self.deviation_m.pop_front();
-            self.s_vm_m.pop_front();
-        }
-    }
-}
+/// Status messages kept for the footer.
+const MESSAGES_KEPT: usize = 8;
 
 /// Everything the viewer knows.
 #[derive(Debug, Default)]
@@ -117,20 +41,21 @@ pub struct Model {
     pub scenario: Option<Scenario>,
     /// The session's scenario as announced by the server (fetched into `scenario`).
     pub scenario_name: Option<String>,
+    /// The server's sessions (`GET /api/v1/sessions`), for the session picker.
+    pub sessions: Vec<SessionInfo>,
     pub plots: Plots,
     pub selected: Option<usize>,
     pub messages: VecDeque<String>,
     /// Wall-clock latency of the last state frame (server serialization → here), ms.
     pub frame_latency_ms: f64,
-    /// Undo / redo stacks of version numbers (this viewer's edits).
-    pub undo: Vec<u32>,
-    pub redo: Vec<u32>,
+    /// Undo / redo of this viewer's edits.
+    pub history: History,
 }
 
 impl Model {
     pub fn note(&mut self, msg: impl Into<String>) {
         self.messages.push_back(msg.into());
-        while self.messages.len() > 8 {
+        while self.messages.len() > MESSAGES_KEPT {
             self.messages.pop_front();
         }
     }
@@ -138,6 +63,18 @@ impl Model {
     /// The guide version the viewer shows (the server's, not a preview).
     pub fn guide_version(&self) -> Option<u32> {
         self.guide.as_ref().map(|g| g.version.version)
+    }
+
+    /// The guide drawn with its key points: the preview while editing, else the server's.
+    pub fn shown_guide(&self) -> Option<&GuideView> {
+        self.preview.as_ref().or(self.guide.as_ref())
+    }
+
+    /// The selected key point of the server's guide, with its index.
+    pub fn selected_key_point(&self) -> Option<(usize, KeyPoint)> {
+        let i = self.selected?;
+        let kp = *self.guide.as_ref()?.version.key_points.get(i)?;
+        Some((i, kp))
     }
 
     pub fn recording(&self) -> Option<&RecordingState> {
@@ -162,8 +99,7 @@ impl Model {
             self.ghost = Some((o.clone(), now_s));
         } else {
             self.ghost = None;
-            self.undo.clear();
-            self.redo.clear();
+            self.history.clear();
         }
         self.preview = None;
         self.guide = v.map(GuideView::new);
@@ -176,6 +112,15 @@ impl Model {
             self.selected = None;
         }
         true
+    }
+
+    /// The server answered an edit of ours that replaced version `from` with `version`: the
+    /// history records it, and the new version is shown (keeping the history).
+    pub fn apply_edit(&mut self, from: u32, origin: EditOrigin, version: GuideVersion, now_s: f64) {
+        self.history.record(from, origin);
+        let history = std::mem::take(&mut self.history);
+        self.set_guide(Some(version), now_s);
+        self.history = history;
     }
 
     /// Ghost opacity in [0, 1] at `now_s` (0 once faded).
@@ -247,6 +192,13 @@ impl Model {
         Some(spec)
     }
 
+    /// Shows the guide with key point `i` replaced by `kp` as the preview.
+    pub fn preview_key_point(&mut self, i: usize, kp: KeyPoint) {
+        if let (Some(spec), Some(g)) = (self.edited_spec(i, kp), &self.guide) {
+            self.preview = Some(GuideView::preview(&g.version, &spec));
+        }
+    }
+
     /// Programming time shown while recording: session time since the first record, s.
     pub fn programming_time_s(&self) -> Option<f64> {
         let st = self.state.as_ref()?;
@@ -272,12 +224,17 @@ impl Model {
     }
 }
 
+/// Versions, states and models for the viewer's unit tests.
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use vguide_shared::protocol::{Change, GuideSource};
+pub(crate) mod fixtures {
+    use super::Model;
+    use vguide_shared::KeyPoint;
+    use vguide_shared::protocol::{
+        Change, ClockKind, GuideSource, GuideVersion, Mode, OperatorState, SessionState,
+    };
 
-    fn version(v: u32, y: f64) -> GuideVersion {
+    /// Version `v` of guide 1: four key points along x at height 0.3 m, offset `y`.
+    pub fn version(v: u32, y: f64) -> GuideVersion {
         let kps = (0..4)
             .map(|i| KeyPoint {
                 position: [0.4 + 0.05 * i as f64, y, 0.3],
@@ -299,6 +256,59 @@ mod tests {
             programming_time_s: None,
         }
     }
+
+    /// A state frame with the tool at `tool_m` (world, m).
+    pub fn state(tool_m: [f64; 3]) -> SessionState {
+        let pose = KeyPoint {
+            position: tool_m,
+            orientation: [0.0, 1.0, 0.0, 0.0],
+        };
+        SessionState {
+            id: "s".into(),
+            mode: Mode::Free,
+            clock: ClockKind::Realtime,
+            guide: None,
+            tick: 1,
+            time_s: 0.001,
+            q: [0.0; 6],
+            dq: [0.0; 6],
+            tool: pose,
+            tool_twist: [0.0; 6],
+            vm: None,
+            force: [0.0; 6],
+            beta: 0.0,
+            operator: OperatorState {
+                wrench: [0.0; 6],
+                hand_pose: None,
+            },
+            stats: Default::default(),
+            faults: Vec::new(),
+            fault_count: 0,
+            links: Vec::new(),
+            recording: None,
+            metrics: None,
+        }
+    }
+
+    /// An operator's model: version 1 shown, the tool at (0.45, 0.1, 0.3) m.
+    pub fn operator() -> Model {
+        let mut m = Model {
+            session_id: Some("s".into()),
+            can_control: true,
+            connected: true,
+            ..Default::default()
+        };
+        m.set_guide(Some(version(1, 0.0)), 0.0);
+        m.state = Some(state([0.45, 0.1, 0.3]));
+        m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::version;
+    use super::*;
+    use nalgebra::Vector3;
 
     #[test]
     fn a_new_version_leaves_a_fading_ghost() {
@@ -322,17 +332,39 @@ mod tests {
         m.set_guide(Some(version(1, 0.0)), 0.0);
         let mut kp = m.guide.as_ref().unwrap().version.key_points[1];
         kp.position[2] += 0.05;
-        let spec = m.edited_spec(1, kp).unwrap();
-        let p = GuideView::preview(&m.guide.as_ref().unwrap().version, &spec);
+        m.preview_key_point(1, kp);
+        let p = m.preview.as_ref().unwrap();
         assert!(p.error.is_none());
         assert!(p.samples.iter().any(|(x, _)| x.z > 0.34));
+        assert_eq!(m.shown_guide().unwrap().version.key_points[1], kp);
         // Dragging key point 1 onto key point 0 is invalid, and says so.
         let kp0 = m.guide.as_ref().unwrap().version.key_points[0];
-        let bad = m.edited_spec(1, kp0).unwrap();
-        assert!(
-            GuideView::preview(&m.guide.as_ref().unwrap().version, &bad)
-                .error
-                .is_some()
-        );
+        m.preview_key_point(1, kp0);
+        assert!(m.preview.as_ref().unwrap().error.is_some());
+    }
+
+    #[test]
+    fn an_edit_reply_keeps_the_history_and_another_guide_clears_it() {
+        let mut m = Model::default();
+        m.set_guide(Some(version(1, 0.0)), 0.0);
+        m.selected = Some(3);
+        m.apply_edit(1, EditOrigin::User, version(2, 0.01), 1.0);
+        assert_eq!(m.guide_version(), Some(2));
+        assert_eq!(m.history.undo_target(), Some(1));
+        assert_eq!(m.selected, Some(3));
+        // The WebSocket's guide-changed event for the same version changes nothing.
+        assert!(!m.apply(
+            ServerMessage::GuideChanged {
+                guide: Some(version(2, 0.01))
+            },
+            1.1,
+            0.0
+        ));
+        assert_eq!(m.history.undo_target(), Some(1));
+        let mut other = version(1, 0.0);
+        other.id = 2;
+        m.set_guide(Some(other), 2.0);
+        assert_eq!(m.history, History::default());
+        assert!(m.ghost.is_none());
     }
 }

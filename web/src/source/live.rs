@@ -1,0 +1,128 @@
+//! The live session: its WebSocket (ewebsock), reconnecting every [`RECONNECT_S`] while down.
+
+use super::{DataSource, SourceEvent};
+use eframe::egui;
+use ewebsock::{WsEvent, WsMessage, WsSender};
+use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, mpsc};
+use vguide_shared::protocol::{ClientMessage, ServerMessage};
+
+/// Seconds between reconnection attempts.
+pub const RECONNECT_S: f64 = 1.0;
+
+/// The WebSocket of one session.
+pub struct LiveSource {
+    /// `ws(s)://…/api/v1/sessions/{id}/ws?rate_hz=…[&token=…]`.
+    url: String,
+    ws: Option<(WsSender, mpsc::Receiver<WsEvent>)>,
+    open: bool,
+    next_attempt_s: f64,
+    ctx: egui::Context,
+    /// When the last non-state message arrived (Unix ms as f64 bits), for the latency
+    /// breakdown in `vguideStatus`.
+    event_arrived_unix_ms: Arc<AtomicU64>,
+}
+
+impl LiveSource {
+    /// The session `session` of the server at `origin` (`http(s)://host:port`), with the
+    /// operator token if any, state frames at `rate_hz`.
+    pub fn new(
+        origin: &str,
+        session: &str,
+        token: Option<&str>,
+        rate_hz: f64,
+        ctx: egui::Context,
+    ) -> Self {
+        let ws_origin = origin.replacen("http", "ws", 1);
+        let mut url = format!("{ws_origin}/api/v1/sessions/{session}/ws?rate_hz={rate_hz}");
+        if let Some(t) = token {
+            url.push_str(&format!("&token={t}"));
+        }
+        Self {
+            url,
+            ws: None,
+            open: false,
+            next_attempt_s: 0.0,
+            ctx,
+            event_arrived_unix_ms: Arc::new(AtomicU64::new(0)),
+        }
+    }
+
+    /// Opens the connection unless it is open or the last attempt was too recent.
+    fn ensure_connected(&mut self, now_s: f64) {
+        if self.ws.is_some() || now_s < self.next_attempt_s {
+            return;
+        }
+        self.next_attempt_s = now_s + RECONNECT_S;
+        // State frames are drawn at the app's own pace; everything else (a new guide version,
+        // a mode change, a fault, the connection itself) repaints at once.
+        let (tx, rx) = mpsc::channel::<WsEvent>();
+        let ctx = self.ctx.clone();
+        let arrived = Arc::clone(&self.event_arrived_unix_ms);
+        let on_event = Box::new(move |ev: WsEvent| {
+            let routine = matches!(&ev, WsEvent::Message(WsMessage::Text(t)) if t.starts_with(r#"{"type":"state""#));
+            let _ = tx.send(ev);
+            if !routine {
+                arrived.store(js_sys::Date::now().to_bits(), Ordering::Relaxed);
+                ctx.request_repaint();
+            }
+            ControlFlow::Continue(())
+        });
+        match ewebsock::ws_connect(self.url.clone(), Default::default(), on_event) {
+            Ok(sender) => self.ws = Some((sender, rx)),
+            Err(e) => log::warn!("WebSocket connect failed: {e}"),
+        }
+    }
+
+    /// Drains the WebSocket's events.
+    fn drain(&mut self, now_s: f64) -> Vec<SourceEvent> {
+        let mut out = Vec::new();
+        let mut closed = None;
+        if let Some((_, rx)) = &self.ws {
+            while let Ok(ev) = rx.try_recv() {
+                match ev {
+                    WsEvent::Opened => {
+                        self.open = true;
+                        out.push(SourceEvent::Opened);
+                    }
+                    WsEvent::Message(WsMessage::Text(t)) => {
+                        match serde_json::from_str::<ServerMessage>(&t) {
+                            Ok(m) => out.push(SourceEvent::Message(m)),
+                            Err(e) => log::warn!("bad server message: {e}"),
+                        }
+                    }
+                    WsEvent::Message(_) => {}
+                    WsEvent::Error(e) => closed = Some(e),
+                    WsEvent::Closed => closed = Some("closed".into()),
+                }
+            }
+        }
+        if let Some(why) = closed {
+            self.ws = None;
+            self.open = false;
+            self.next_attempt_s = now_s + RECONNECT_S;
+            out.push(SourceEvent::Closed(why));
+        }
+        out
+    }
+}
+
+impl DataSource for LiveSource {
+    fn poll(&mut self, now_s: f64) -> Vec<SourceEvent> {
+        self.ensure_connected(now_s);
+        self.drain(now_s)
+    }
+
+    fn send(&mut self, msg: &ClientMessage) {
+        if let (Some((tx, _)), true) = (&mut self.ws, self.open)
+            && let Ok(text) = serde_json::to_string(msg)
+        {
+            tx.send(WsMessage::Text(text));
+        }
+    }
+
+    fn event_arrived_unix_ms(&self) -> f64 {
+        f64::from_bits(self.event_arrived_unix_ms.load(Ordering::Relaxed))
+    }
+}

@@ -1,0 +1,188 @@
+//! `window.vguideStatus`: a read-only snapshot of the viewer for browser tests
+//! (`tests/tests/browser.rs` reads it), rebuilt every frame in `App::logic`.
+
+/// A value of one status field.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StatusValue {
+    Null,
+    Bool(bool),
+    Number(f64),
+    Text(String),
+    /// A screen position, CSS px: `[x, y]`.
+    Point(f32, f32),
+    /// Screen positions, CSS px: `[[x, y], …]`.
+    Points(Vec<(f32, f32)>),
+}
+
+impl From<bool> for StatusValue {
+    fn from(v: bool) -> Self {
+        Self::Bool(v)
+    }
+}
+
+impl From<f64> for StatusValue {
+    fn from(v: f64) -> Self {
+        Self::Number(v)
+    }
+}
+
+impl<T: Into<StatusValue>> From<Option<T>> for StatusValue {
+    fn from(v: Option<T>) -> Self {
+        v.map_or(Self::Null, Into::into)
+    }
+}
+
+impl From<String> for StatusValue {
+    fn from(v: String) -> Self {
+        Self::Text(v)
+    }
+}
+
+/// Everything `vguideStatus` shows.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Status {
+    pub connected: bool,
+    /// WebSocket connections opened so far (a reconnect counts).
+    pub connections_opened: u32,
+    /// State frames received.
+    pub frames: u64,
+    pub guide_version: Option<u32>,
+    pub session: Option<String>,
+    /// Screen positions of the shown key points (`(-1, -1)` behind the camera) and the tool.
+    pub key_points_px: Vec<(f32, f32)>,
+    pub tool_px: Option<(f32, f32)>,
+    pub selected: Option<usize>,
+    /// `performance.now()` when the first state frame was drawn, ms.
+    pub first_frame_ms: Option<f64>,
+    pub can_control: bool,
+    /// Unix time at which the shown guide version last changed, ms.
+    pub guide_changed_unix_ms: f64,
+    /// Unix time at which the last event (not a state frame) reached the page, ms.
+    pub event_arrived_unix_ms: f64,
+    /// `none`, `orbit`, `pan`, `hand` or `gizmo`.
+    pub drag: &'static str,
+    pub render_frames: u64,
+    pub frame_interval_ms: f64,
+    /// Smoothed CPU time of `logic` + `ui`, ms.
+    pub cpu_ms: f64,
+    /// Smoothed main-thread time per frame, ms (`pacing::MainThreadProbe`).
+    pub frame_cost_ms: f64,
+    /// The pause requested before the next routine frame, ms.
+    pub pace_ms: f64,
+    pub triangles: usize,
+    /// Guide edits sent over REST.
+    pub edits_sent: u32,
+}
+
+impl Status {
+    /// The fields, by their names in `vguideStatus`.
+    pub fn entries(&self) -> Vec<(&'static str, StatusValue)> {
+        let n = |v: f64| StatusValue::Number(v);
+        vec![
+            ("connected", self.connected.into()),
+            ("connections_opened", n(self.connections_opened.into())),
+            ("frames", n(self.frames as f64)),
+            ("guide_version", self.guide_version.map(f64::from).into()),
+            ("session", self.session.clone().into()),
+            (
+                "key_points_px",
+                StatusValue::Points(self.key_points_px.clone()),
+            ),
+            (
+                "tool_px",
+                self.tool_px
+                    .map_or(StatusValue::Null, |(x, y)| StatusValue::Point(x, y)),
+            ),
+            ("selected", self.selected.map(|s| s as f64).into()),
+            ("first_frame_ms", self.first_frame_ms.into()),
+            ("can_control", self.can_control.into()),
+            ("guide_changed_unix_ms", n(self.guide_changed_unix_ms)),
+            ("event_arrived_unix_ms", n(self.event_arrived_unix_ms)),
+            ("drag", StatusValue::Text(self.drag.into())),
+            ("render_frames", n(self.render_frames as f64)),
+            ("frame_interval_ms", n(self.frame_interval_ms)),
+            ("cpu_ms", n(self.cpu_ms)),
+            ("frame_cost_ms", n(self.frame_cost_ms)),
+            ("pace_ms", n(self.pace_ms)),
+            ("triangles", n(self.triangles as f64)),
+            ("edits_sent", n(self.edits_sent.into())),
+        ]
+    }
+
+    /// Sets `window.vguideStatus` to a frozen object of [`Self::entries`].
+    #[cfg(target_arch = "wasm32")]
+    pub fn publish(&self) {
+        use wasm_bindgen::JsValue;
+        let Some(window) = web_sys::window() else {
+            return;
+        };
+        let point = |x: f32, y: f32| -> JsValue {
+            js_sys::Array::of2(&f64::from(x).into(), &f64::from(y).into()).into()
+        };
+        let o = js_sys::Object::new();
+        for (key, value) in self.entries() {
+            let v: JsValue = match value {
+                StatusValue::Null => JsValue::NULL,
+                StatusValue::Bool(b) => b.into(),
+                StatusValue::Number(x) => x.into(),
+                StatusValue::Text(s) => s.into(),
+                StatusValue::Point(x, y) => point(x, y),
+                StatusValue::Points(ps) => {
+                    let a = js_sys::Array::new();
+                    for (x, y) in ps {
+                        a.push(&point(x, y));
+                    }
+                    a.into()
+                }
+            };
+            let _ = js_sys::Reflect::set(&o, &key.into(), &v);
+        }
+        js_sys::Object::freeze(&o);
+        let _ = js_sys::Reflect::set(&window, &"vguideStatus".into(), &o);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_field_the_browser_tests_read_is_published() {
+        let st = Status {
+            guide_version: Some(3),
+            tool_px: Some((1.0, 2.0)),
+            drag: "none",
+            ..Default::default()
+        };
+        let entries = st.entries();
+        let names: Vec<_> = entries.iter().map(|(k, _)| *k).collect();
+        assert_eq!(
+            names,
+            [
+                "connected",
+                "connections_opened",
+                "frames",
+                "guide_version",
+                "session",
+                "key_points_px",
+                "tool_px",
+                "selected",
+                "first_frame_ms",
+                "can_control",
+                "guide_changed_unix_ms",
+                "event_arrived_unix_ms",
+                "drag",
+                "render_frames",
+                "frame_interval_ms",
+                "cpu_ms",
+                "frame_cost_ms",
+                "pace_ms",
+                "triangles",
+                "edits_sent",
+            ]
+        );
+        assert_eq!(entries[3].1, StatusValue::Number(3.0));
+        assert_eq!(entries[4].1, StatusValue::Null);
+        assert_eq!(entries[6].1, StatusValue::Point(1.0, 2.0));
+    }
+}

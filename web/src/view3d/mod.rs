@@ -1,0 +1,153 @@
+//! The 3D view: the scene (`paint.rs`, drawn by `render.rs`), what the pointer does on it
+//! (`interaction.rs`: camera, picking, tool drag; `gizmo.rs`: the key point gizmo) and the
+//! 2D overlays on top (`overlays.rs`). Like the panels, it draws the model and returns
+//! actions; only its own interaction state (camera, drag, gizmo) changes while drawing.
+
+#[cfg(target_arch = "wasm32")]
+mod gizmo;
+pub mod interaction;
+pub mod overlays;
+#[cfg(target_arch = "wasm32")]
+mod paint;
+pub mod picking;
+pub mod tool_drag;
+
+pub use interaction::{Drag, PointerInput};
+
+use crate::camera::{OrbitCamera, Viewport};
+use crate::model::Model;
+use vguide_shared::KeyPoint;
+
+/// What the gizmo does to the selected key point.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GizmoKind {
+    #[default]
+    Translate,
+    Rotate,
+}
+
+/// The 3D view's own state.
+pub struct View3d {
+    pub camera: OrbitCamera,
+    pub gizmo_kind: GizmoKind,
+    pub drag: Drag,
+    /// The key point being edited with the gizmo (committed on release).
+    editing: Option<(usize, KeyPoint)>,
+    /// Where an orbit drag started (a click without motion deselects), points.
+    press_pos: Option<(f32, f32)>,
+    /// Screen positions of the shown key points and the tool, points (this frame's).
+    pub key_points_px: Vec<(f32, f32)>,
+    pub tool_px: Option<(f32, f32)>,
+    /// Where the view is on screen, points.
+    rect: egui::Rect,
+    /// The gizmo was updated, and is drawn, this frame.
+    #[cfg(target_arch = "wasm32")]
+    gizmo_shown: bool,
+    /// Viewer time of the last hand pose sent, s.
+    last_hand_sent_s: f64,
+    /// Triangles of the last scene drawn.
+    pub triangles: usize,
+    #[cfg(target_arch = "wasm32")]
+    gizmo: gizmo::KeyPointGizmo,
+}
+
+impl Default for View3d {
+    fn default() -> Self {
+        Self {
+            camera: OrbitCamera::default(),
+            gizmo_kind: GizmoKind::default(),
+            drag: Drag::None,
+            editing: None,
+            press_pos: None,
+            key_points_px: Vec::new(),
+            tool_px: None,
+            rect: egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(1.0, 1.0)),
+            #[cfg(target_arch = "wasm32")]
+            gizmo_shown: false,
+            last_hand_sent_s: 0.0,
+            triangles: 0,
+            #[cfg(target_arch = "wasm32")]
+            gizmo: Default::default(),
+        }
+    }
+}
+
+impl View3d {
+    pub fn set_rect(&mut self, rect: egui::Rect) {
+        self.rect = rect;
+    }
+
+    /// The camera's viewport (the view's rectangle).
+    pub fn viewport(&self) -> Viewport {
+        viewport(self.rect)
+    }
+
+    /// Projects the key points and the tool for picking (and the test hooks).
+    pub fn locate(&mut self, model: &Model) {
+        (self.key_points_px, self.tool_px) =
+            picking::screen_points(&self.camera, &self.viewport(), model);
+    }
+}
+
+/// A viewport covering `rect`.
+pub fn viewport(rect: egui::Rect) -> Viewport {
+    Viewport {
+        x: rect.min.x,
+        y: rect.min.y,
+        w: rect.width(),
+        h: rect.height(),
+    }
+}
+
+#[cfg(target_arch = "wasm32")]
+impl View3d {
+    /// The pointer on the view in the rest of `ui` (camera, picking, gizmo, tool drag);
+    /// returns the actions, to be applied before [`Self::paint`] (so that a selection or a
+    /// preview shows in this frame).
+    pub fn interact(&mut self, ui: &mut egui::Ui, model: &Model) -> Vec<crate::action::Action> {
+        let rect = ui.available_rect_before_wrap();
+        let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
+        self.set_rect(rect);
+        let now_s = ui.ctx().input(|i| i.time);
+        let input = PointerInput::read(ui, &response);
+        self.locate(model);
+        let mut actions = Vec::new();
+        let gizmo_on = model.selected_key_point().filter(|_| model.can_control);
+        self.gizmo_shown = gizmo_on.is_some();
+        let mut gizmo_hot = false;
+        if let Some((i, kp)) = gizmo_on {
+            let base = self.editing.map_or(kp, |(_, e)| e);
+            let ppp = ui.ctx().pixels_per_point();
+            let (hot, moved) = self.gizmo.update(
+                &self.camera,
+                rect,
+                ppp,
+                self.gizmo_kind,
+                &base,
+                &input,
+                self.drag,
+            );
+            gizmo_hot = hot;
+            if let Some(edited) = moved {
+                actions.push(self.gizmo_moved(i, edited));
+            }
+        }
+        actions.extend(self.handle_input(&input, gizmo_hot, model, now_s));
+        actions
+    }
+
+    /// Draws the scene and the overlays where [`Self::interact`] ran; `scene_visible` false
+    /// skips the 3D scene (`?scene_scale=0`).
+    pub fn paint(&mut self, ui: &egui::Ui, model: &Model, scene_visible: bool) {
+        let rect = self.rect;
+        let now_s = ui.ctx().input(|i| i.time);
+        self.triangles = paint::scene(ui, rect, &self.camera, model, now_s, scene_visible);
+        let overlays = overlays::Overlays {
+            key_points_px: &self.key_points_px,
+            gizmo: self.gizmo_shown.then(|| self.gizmo.mesh()),
+            preview_error: model.preview.as_ref().and_then(|p| p.error.as_deref()),
+            connection_lost: !model.connected && model.session_id.is_some(),
+        };
+        overlays::draw(&ui.painter_at(rect), rect, overlays);
+    }
+}
