@@ -15,10 +15,9 @@ use axum::extract::State;
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post, put};
-use serde::Serialize;
 use vguide_shared::protocol::{
-    AttachGuide, ClockKind, CreateSession, Gains, GuideRef, Mode, ModeRequest, OperatorInput,
-    ResetRequest, SessionCreated, SessionState, StepRequest,
+    AttachGuide, CreateSession, Gains, ModeRequest, OperatorInput, ResetRequest, SessionCreated,
+    SessionInfo, SessionState, StepRequest,
 };
 
 pub fn routes() -> Router<AppState> {
@@ -31,17 +30,6 @@ pub fn routes() -> Router<AppState> {
         .route("/sessions/{id}/operator", put(set_operator))
         .route("/sessions/{id}/gains", put(set_gains))
         .route("/sessions/{id}/reset", post(reset))
-}
-
-/// One row of `GET /api/v1/sessions`.
-#[derive(Serialize, utoipa::ToSchema)]
-pub struct SessionInfo {
-    pub id: String,
-    pub clock: ClockKind,
-    pub mode: Mode,
-    pub guide: Option<GuideRef>,
-    pub tick: u64,
-    pub scenario: Option<String>,
 }
 
 /// Create a session (default robot at its start pose, paused on a manual clock or running at
