@@ -1,5 +1,5 @@
 //! Akima 1970 interpolation over R³ (paper Sec. 4), per coordinate, on the uniform recording
-//! parameter t_i = i (DESIGN §3).
+//! parameter t_i = i (`docs/guide-math.md`).
 
 use nalgebra::Vector3;
 
@@ -82,28 +82,55 @@ impl Akima3 {
     /// Segment index and local parameter u ∈ [0, 1] for t (clamped to [0, N−1]).
     #[inline]
     pub fn locate(&self, t: f64) -> (usize, f64) {
-        let last = self.coeffs.len() - 1;
-        let t = t.clamp(0.0, self.t_max());
-        let i = (t.floor() as usize).min(last);
-        (i, t - i as f64)
+        locate(self.coeffs.len(), t)
     }
 
     /// p(t) and dp/dt.
     #[inline]
     pub fn eval(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
         let (i, u) = self.locate(t);
+        self.eval_local(i, u)
+    }
+
+    /// p and dp/dt on segment i at u = t − i.
+    #[inline(always)]
+    pub(crate) fn eval_local(&self, i: usize, u: f64) -> (Vector3<f64>, Vector3<f64>) {
         let c = &self.coeffs[i];
         let p = c[0] + (c[1] + (c[2] + c[3] * u) * u) * u;
         let dp = c[1] + (c[2] * 2.0 + c[3] * (3.0 * u)) * u;
         (p, dp)
     }
 
+    /// d²p/dt² and d³p/dt³ on segment i at u: 2c₂ + 6c₃u and 6c₃.
+    pub(crate) fn higher_derivatives_local(
+        &self,
+        i: usize,
+        u: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let c = &self.coeffs[i];
+        (c[2] * 2.0 + c[3] * (6.0 * u), c[3] * 6.0)
+    }
+
+    /// The cubic's coefficients [c₀, c₁, c₂, c₃] on segment i.
+    pub(crate) fn segment_coeffs(&self, i: usize) -> &[Vector3<f64>; 4] {
+        &self.coeffs[i]
+    }
+
     /// d²p/dt² (for curvature checks and tests).
     pub fn second_derivative(&self, t: f64) -> Vector3<f64> {
         let (i, u) = self.locate(t);
-        let c = &self.coeffs[i];
-        c[2] * 2.0 + c[3] * (6.0 * u)
+        self.higher_derivatives_local(i, u).0
     }
+}
+
+/// Segment index i = ⌊t⌋ (capped at the last of `segments`) and u = t − i ∈ [0, 1], t clamped
+/// to [0, segments]. The truncating cast is ⌊t⌋ for t ≥ 0 (no libm `floor` call on x86-64).
+#[inline(always)]
+pub(crate) fn locate(segments: usize, t: f64) -> (usize, f64) {
+    let last = segments - 1;
+    let t = t.clamp(0.0, segments as f64);
+    let i = (t as usize).min(last);
+    (i, t - i as f64)
 }
 
 #[cfg(test)]

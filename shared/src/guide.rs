@@ -217,6 +217,11 @@ impl GuideSpec {
 
     /// Checks everything and returns the spec with renormalized quaternions.
     pub fn validated(&self) -> Result<GuideSpec, GuideError> {
+        self.validated_with_distances().map(|(spec, _)| spec)
+    }
+
+    /// [`Self::validated`], with the coupled distances d_x(i) between consecutive key points.
+    pub(crate) fn validated_with_distances(&self) -> Result<(GuideSpec, Vec<f64>), GuideError> {
         let n = self.key_points.len();
         if n < 2 {
             return Err(GuideError::TooFewKeyPoints { got: n, need: 2 });
@@ -238,6 +243,7 @@ impl GuideSpec {
             .enumerate()
             .map(|(i, kp)| validate_key_point(i, kp))
             .collect::<Result<Vec<_>, _>>()?;
+        let mut distances = Vec::with_capacity(n - 1);
         for (i, w) in key_points.windows(2).enumerate() {
             let d = coupled_distance(&w[0], &w[1], self.lever_arm_m);
             if d < MIN_COUPLED_DISTANCE_M {
@@ -246,12 +252,14 @@ impl GuideSpec {
                     distance_m: d,
                 });
             }
+            distances.push(d);
         }
-        Ok(GuideSpec {
+        let spec = GuideSpec {
             key_points,
             lever_arm_m: self.lever_arm_m,
             parameterization: self.parameterization,
-        })
+        };
+        Ok((spec, distances))
     }
 }
 

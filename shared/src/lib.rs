@@ -17,6 +17,7 @@ pub mod akima;
 mod arclen;
 pub mod edit;
 pub mod guide;
+mod lookup;
 pub mod pchip;
 pub mod protocol;
 pub mod quat;

@@ -1,12 +1,16 @@
 //! PCHIP monotone cubic interpolation (Fritsch–Carlson / Fritsch–Butland, as MATLAB `pchip` and
 //! `scipy.interpolate.PchipInterpolator`), used for the paper's chord-based map g: s → t, Eq. (30).
 
+use crate::lookup::Lookup;
+
 /// A monotone C¹ piecewise cubic y(x) through (x_i, y_i), x strictly increasing.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pchip {
     x: Vec<f64>,
     /// Per segment: y = c[0] + c[1]·h + c[2]·h² + c[3]·h³ with h = x − x_i.
     coeffs: Vec<[f64; 4]>,
+    /// Segment of a query x in O(1).
+    lookup: Lookup,
 }
 
 /// numpy's `sign`: −1, 0 or 1.
@@ -72,6 +76,7 @@ impl Pchip {
         Self {
             x: x.to_vec(),
             coeffs,
+            lookup: Lookup::new(x),
         }
     }
 
@@ -86,11 +91,7 @@ impl Pchip {
         let last = self.coeffs.len() - 1;
         let x = x.clamp(self.x[0], self.x[last + 1]);
         // Largest i with x_i ≤ x, capped at the last segment.
-        let i = self
-            .x
-            .partition_point(|&xi| xi <= x)
-            .saturating_sub(1)
-            .min(last);
+        let i = self.lookup.find(&self.x, x);
         let h = x - self.x[i];
         let c = &self.coeffs[i];
         let y = c[0] + (c[1] + (c[2] + c[3] * h) * h) * h;

@@ -11,14 +11,135 @@ pub struct Squad {
     keys: Vec<Quat>,
     /// Eq. (22) intermediates a_n, with a_0 = q_0 and a_{N−1} = q_{N−1}.
     inter: Vec<Quat>,
-    /// log(q_n⁻¹ q_{n+1}) per segment (vector part).
-    key_log: Vec<Vector3<f64>>,
-    /// log(a_n⁻¹ a_{n+1}) per segment (vector part).
-    inter_log: Vec<Vector3<f64>>,
+    /// What evaluation needs of each segment, precomputed.
+    segments: Vec<Segment>,
 }
 
-/// Flips signs so that consecutive quaternions have a non-negative dot product (DESIGN §3:
-/// done once, before anything else, so that Slerp never needs a sign flip inside).
+/// Segment n of the curve, with v = log(q_n⁻¹q_{n+1}) = v̂·θ_v and w = log(a_n⁻¹a_{n+1}) = ŵ·θ_w
+/// (vector parts). Slerp(u; q_n, q_{n+1}) = q_n·exp(u·v) = q_n·cos(uθ_v) + (q_n·v̂)·sin(uθ_v),
+/// so with q_n·v̂ stored, each of the two outer slerps of Eq. (12) costs one sin/cos pair and
+/// no log, norm or division.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Segment {
+    q: Quat,
+    /// q_n·(0, v̂) (zero when θ_v = 0).
+    q_axis: Quat,
+    a: Quat,
+    /// a_n·(0, ŵ) (zero when θ_w = 0).
+    a_axis: Quat,
+    /// 2v and 2w: the body rates of the two slerps, rad per unit t.
+    v2: Vector3<f64>,
+    w2: Vector3<f64>,
+    theta_v: f64,
+    theta_w: f64,
+}
+
+impl Segment {
+    /// Segment from q_n, a_n, a_{n+1} and v = log(q_n⁻¹q_{n+1}).
+    fn new(q: Quat, v: Vector3<f64>, a: Quat, a1: Quat) -> Self {
+        let w = quat::log(&quat::conj_mul(&a, &a1));
+        let (theta_v, theta_w) = (v.norm(), w.norm());
+        let axis = |x: &Vector3<f64>, n: f64| {
+            if n > 0.0 {
+                Quat::from_imag(x * (1.0 / n))
+            } else {
+                Quat::new(0.0, 0.0, 0.0, 0.0)
+            }
+        };
+        Self {
+            q,
+            q_axis: quat::mul(&q, &axis(&v, theta_v)),
+            a,
+            a_axis: quat::mul(&a, &axis(&w, theta_w)),
+            v2: v * 2.0,
+            w2: w * 2.0,
+            theta_v,
+            theta_w,
+        }
+    }
+
+    /// A = Slerp(u; q_n, q_{n+1}), B = Slerp(u; a_n, a_{n+1}), and C = A⁻¹B with its angle.
+    #[inline(always)]
+    fn slerps(&self, u: f64) -> (Quat, Quat, HalfAngle) {
+        let (sa, ca) = sin_cos(u * self.theta_v);
+        let a = self.q * ca + self.q_axis * sa;
+        let (sb, cb) = sin_cos(u * self.theta_w);
+        let b = self.a * cb + self.a_axis * sb;
+        let c = quat::conj_mul(&a, &b);
+        (a, c, HalfAngle::new(&c))
+    }
+}
+
+/// (sin x, cos x). For |x| ≤ 0.1 (the usual size of SQUAD's per-segment angles) by their
+/// Taylor series, inlined: sin x = x − x³/3! + x⁵/5! − x⁷/7! + x⁹/9! and
+/// cos x = 1 − x²/2! + x⁴/4! − … + x¹⁰/10!, truncated with relative errors below
+/// x¹⁰/11! ≤ 2.6e-18 and x¹²/12! ≤ 2.1e-21 (less than half an ulp); otherwise `f64::sin_cos`.
+#[inline(always)]
+fn sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() <= 0.1 {
+        let z = x * x;
+        let s = x + x * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z / 362_880.0)));
+        let c = 1.0
+            - z * (0.5
+                - z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40_320.0 - z / 3_628_800.0))));
+        (s, c)
+    } else {
+        x.sin_cos()
+    }
+}
+
+/// The angle φ = atan2(|vec C|, w_C) = |log C| of a unit quaternion C (Sec. 5), with
+/// n = |vec C| = sin φ and 1/n.
+#[derive(Clone, Copy)]
+struct HalfAngle {
+    phi: f64,
+    n: f64,
+    /// 1/n, or 0 when n ≤ [`TINY_SIN`].
+    inv_n: f64,
+}
+
+/// Below this |vec C| the axis of C is not used: log C = vec C/w_C (w_C > 0), since
+/// atan2(n, w)/n = (1/w)(1 − n²/(3w²) + …) is then exact in f64, or [`quat::log`] (C ≈ −1).
+const TINY_SIN: f64 = 1e-12;
+
+impl HalfAngle {
+    #[inline(always)]
+    fn new(c: &Quat) -> Self {
+        let n = (c.i * c.i + c.j * c.j + c.k * c.k).sqrt();
+        let phi = n.atan2(c.w);
+        let inv_n = if n > TINY_SIN { 1.0 / n } else { 0.0 };
+        Self { phi, n, inv_n }
+    }
+
+    /// log C (vector part).
+    #[inline(always)]
+    fn log(&self, c: &Quat) -> Vector3<f64> {
+        let cv = Vector3::new(c.i, c.j, c.k);
+        if self.n > TINY_SIN {
+            cv * (self.phi * self.inv_n)
+        } else if c.w > 0.0 {
+            cv * (1.0 / c.w)
+        } else {
+            quat::log(c)
+        }
+    }
+
+    /// vec exp(h·log C) = log C·sin(hφ)/φ, given (sin hφ) = `se`: vec C·se/n, or h·log C when
+    /// n is tiny (then hφ is too, and sin(hφ)/φ = h to rounding).
+    #[inline(always)]
+    fn power_vec(&self, c: &Quat, log_c: &Vector3<f64>, h: f64, se: f64) -> Vector3<f64> {
+        if self.n > TINY_SIN {
+            Vector3::new(c.i, c.j, c.k) * (se * self.inv_n)
+        } else if c.w > 0.0 {
+            log_c * h
+        } else {
+            log_c * (se / self.phi)
+        }
+    }
+}
+
+/// Flips signs so that consecutive quaternions have a non-negative dot product (done once,
+/// before anything else, so that Slerp never needs a sign flip inside).
 pub fn fix_signs(keys: &mut [Quat]) {
     for i in 1..keys.len() {
         if keys[i - 1].coords.dot(&keys[i].coords) < 0.0 {
@@ -37,20 +158,19 @@ impl Squad {
         let key_log: Vec<Vector3<f64>> = (0..n - 1)
             .map(|i| quat::log(&(quat::conj(&keys[i]) * keys[i + 1])))
             .collect();
-        // Eq. (22): a_n = q_n·exp(−(log(q_n⁻¹q_{n+1}) + log(q_n⁻¹q_{n−1}))/4).
+        // Eq. (22): a_n = q_n·exp(−(log(q_n⁻¹q_{n+1}) + log(q_n⁻¹q_{n−1}))/4), where
+        // q_n⁻¹q_{n−1} = (q_{n−1}⁻¹q_n)⁻¹, so log(q_n⁻¹q_{n−1}) = −log(q_{n−1}⁻¹q_n).
         let mut inter = keys.clone();
         for i in 1..n - 1 {
-            let back = quat::log(&(quat::conj(&keys[i]) * keys[i - 1]));
-            inter[i] = keys[i] * quat::exp(&(-(key_log[i] + back) * 0.25));
+            inter[i] = keys[i] * quat::exp(&((key_log[i - 1] - key_log[i]) * 0.25));
         }
-        let inter_log = (0..n - 1)
-            .map(|i| quat::log(&(quat::conj(&inter[i]) * inter[i + 1])))
+        let segments = (0..n - 1)
+            .map(|i| Segment::new(keys[i], key_log[i], inter[i], inter[i + 1]))
             .collect();
         Self {
             keys,
             inter,
-            key_log,
-            inter_log,
+            segments,
         }
     }
 
@@ -66,10 +186,7 @@ impl Squad {
 
     #[inline]
     fn locate(&self, t: f64) -> (usize, f64) {
-        let last = self.key_log.len() - 1;
-        let t = t.clamp(0.0, self.key_log.len() as f64);
-        let i = (t.floor() as usize).min(last);
-        (i, t - i as f64)
+        crate::akima::locate(self.segments.len(), t)
     }
 
     /// Eq. (12): Squad(u; q_n, a_n, a_{n+1}, q_{n+1}) =
@@ -77,11 +194,24 @@ impl Squad {
     #[inline]
     pub fn eval(&self, t: f64) -> Quat {
         let (i, u) = self.locate(t);
-        let a = quat::mul(&self.keys[i], &quat::exp(&(self.key_log[i] * u)));
-        let b = quat::mul(&self.inter[i], &quat::exp(&(self.inter_log[i] * u)));
-        let c = quat::conj_mul(&a, &b);
+        self.eval_local(i, u)
+    }
+
+    /// [`Self::eval`] on segment i at u = t − i.
+    ///
+    /// With C = A⁻¹B = exp(log C), φ = |log C|: Slerp(h; A, B) = A·exp(h·log C) =
+    /// A·(cos hφ, log C·sin(hφ)/φ), h = 2u(1−u).
+    #[inline(always)]
+    pub(crate) fn eval_local(&self, i: usize, u: f64) -> Quat {
+        let (a, c, ha) = self.segments[i].slerps(u);
         let h = 2.0 * u * (1.0 - u);
-        quat::mul(&a, &quat::exp(&(quat::log(&c) * h)))
+        let (se, ce) = sin_cos(h * ha.phi);
+        let e = if ha.n > TINY_SIN {
+            Vector3::new(c.i, c.j, c.k) * (se * ha.inv_n)
+        } else {
+            ha.power_vec(&c, &ha.log(&c), h, se)
+        };
+        quat::mul(&a, &Quat::new(ce, e.x, e.y, e.z))
     }
 
     /// q(t) and its world-frame angular velocity ω(t) = vec(2·q̇·q⁻¹) (Eq. 35), in rad per unit t.
@@ -91,55 +221,48 @@ impl Squad {
     /// ω_C = R_C·2w − 2v (world rate of C), ρ̇ = J_l(ρ)⁻¹·ω_C, r = h·ρ, ṙ = ḣ·ρ + h·ρ̇,
     /// ω = R_A·(2v + J_l(r)·ṙ), where J_l is the SO(3) left Jacobian
     /// ([`quat::left_jacobian`]). The sines and cosines J_l and J_l⁻¹ need are recovered from
-    /// C and Exp(r/2) themselves (half-angle identities), so one call costs three `sin_cos`
-    /// and one `atan2`.
+    /// C and Exp(r/2) themselves (half-angle identities), so one call costs three sin/cos pairs
+    /// and one arctangent.
     #[inline]
     pub fn eval_with_omega(&self, t: f64) -> (Quat, Vector3<f64>) {
         let (i, u) = self.locate(t);
-        let v = self.key_log[i];
-        let w = self.inter_log[i];
-        let a = quat::mul(&self.keys[i], &quat::exp(&(v * u)));
-        let b = quat::mul(&self.inter[i], &quat::exp(&(w * u)));
-        let c = quat::conj_mul(&a, &b);
-        // log C = ĉ·φ with φ = atan2(|vec C|, w_C) = |ρ|/2.
-        let cv = Vector3::new(c.i, c.j, c.k);
-        let n = cv.norm();
-        let cw = c.w;
-        let phi = n.atan2(cw);
-        let log_c = if n > 1e-12 {
-            cv * (phi / n)
-        } else if cw > 0.0 {
-            cv / cw
-        } else {
-            quat::log(&c)
-        };
+        self.eval_with_omega_local(i, u)
+    }
+
+    /// [`Self::eval_with_omega`] on segment i at u = t − i.
+    #[inline(always)]
+    pub(crate) fn eval_with_omega_local(&self, i: usize, u: f64) -> (Quat, Vector3<f64>) {
+        let sg = &self.segments[i];
+        let (a, c, ha) = sg.slerps(u);
+        let (phi, n, cw) = (ha.phi, ha.n, c.w);
+        let log_c = ha.log(&c);
         let rho = log_c * 2.0;
         let h = 2.0 * u * (1.0 - u);
         let hdot = 2.0 - 4.0 * u;
         // E = Exp(r) = exp(h·log C): half angle h·φ.
         let half_r = h * phi;
-        let (se, ce) = half_r.sin_cos();
-        let e_scale = if half_r > 1e-12 { se / half_r } else { 1.0 };
-        let hl = log_c * h;
-        let e = Quat::new(ce, hl.x * e_scale, hl.y * e_scale, hl.z * e_scale);
-        let q = quat::mul(&a, &e);
-        // ρ̇ = J_l⁻¹(ρ)·ω_C = ω_C − ½ρ×ω_C + k·ρ×(ρ×ω_C),
-        // k = 1/θ² − (1 + cos θ)/(2θ sin θ) = 1/θ² − w_C/(2θ|vec C|), θ = 2φ.
-        let omega_c = quat::rotate(&c, &(w * 2.0)) - v * 2.0;
+        let (se, ce) = sin_cos(half_r);
+        let e = ha.power_vec(&c, &log_c, h, se);
+        let q = quat::mul(&a, &Quat::new(ce, e.x, e.y, e.z));
+        // ρ̇ = J_l⁻¹(ρ)·ω_C = ω_C − ½a₁ + k·a₂, a₁ = ρ×ω_C, a₂ = ρ×a₁,
+        // k = 1/θ² − (1 + cos θ)/(2θ sin θ) = 1/θ² − w_C/(2θ|vec C|) = (n − φ·w_C)/(4φ²n),
+        // θ = 2φ, n = |vec C|.
+        let omega_c = quat::rotate(&c, &sg.w2) - sg.v2;
         let th2 = rho.norm_squared();
         let k = if th2 < 1e-4 {
             1.0 / 12.0 + th2 / 720.0 + th2 * th2 / 30240.0
         } else {
-            let th = 2.0 * phi;
-            1.0 / th2 - cw / (2.0 * th * n)
+            (n - phi * cw) / (4.0 * phi * phi * n)
         };
-        let rxo = rho.cross(&omega_c);
-        let rho_dot = omega_c - rxo * 0.5 + rho.cross(&rxo) * k;
-        let r = rho * h;
+        let a1 = rho.cross(&omega_c);
+        let a2 = rho.cross(&a1);
+        let rho_dot = omega_c - a1 * 0.5 + a2 * k;
         let r_dot = rho * hdot + rho_dot * h;
         // J_l(r)·ṙ = ṙ + α·r×ṙ + β·r×(r×ṙ), α = (1 − cos θ_r)/θ_r², β = (θ_r − sin θ_r)/θ_r³,
-        // θ_r = 2hφ, with cos θ_r = 1 − 2se², sin θ_r = 2·se·ce.
-        let thr2 = r.norm_squared();
+        // θ_r = 2hφ, with cos θ_r = 1 − 2se², sin θ_r = 2·se·ce. As r = hρ is parallel to ρ and
+        // ρ×a₂ = −θ²a₁ (ρ·a₁ = 0): r×ṙ = h²(m·a₁ − ½a₂) and r×(r×ṙ) = h³(m·a₂ + ½θ²a₁),
+        // m = 1 − kθ², so the four cross products reduce to a₁ and a₂.
+        let thr2 = h * h * th2;
         let (alpha, beta) = if thr2 < 1e-4 {
             (
                 0.5 - thr2 / 24.0 + thr2 * thr2 / 720.0,
@@ -147,12 +270,36 @@ impl Squad {
             )
         } else {
             let thr = 2.0 * half_r;
-            (2.0 * se * se / thr2, (thr - 2.0 * se * ce) / (thr2 * thr))
+            let inv = 1.0 / thr;
+            let inv2 = inv * inv;
+            (2.0 * se * se * inv2, (thr - 2.0 * se * ce) * inv2 * inv)
         };
-        let rxd = r.cross(&r_dot);
-        let jl_rdot = r_dot + rxd * alpha + r.cross(&rxd) * beta;
-        let omega = quat::rotate(&a, &(v * 2.0 + jl_rdot));
+        let m = 1.0 - k * th2;
+        let (ah2, bh3) = (alpha * h * h, beta * h * h * h);
+        let jl_rdot = r_dot + a1 * (ah2 * m + bh3 * 0.5 * th2) + a2 * (bh3 * m - ah2 * 0.5);
+        let omega = quat::rotate(&a, &(sg.v2 + jl_rdot));
         (q, omega)
+    }
+
+    /// dω/dt (`order` 1) or d²ω/dt² (`order` 2) on segment i at u, by finite differences of
+    /// [`Self::eval_with_omega`] inside the segment (ω is analytic there but only C⁰ across
+    /// knots). One-sided stencils with step δ, forward (±: +) when u ≤ ½ and backward
+    /// otherwise, so that they never leave [0, 1]:
+    /// ω' ≈ ±(−3ω(u) + 4ω(u ± δ) − ω(u ± 2δ))/(2δ), δ = 1e-4,
+    /// ω'' ≈ (2ω(u) − 5ω(u ± δ) + 4ω(u ± 2δ) − ω(u ± 3δ))/δ², δ = 1e-3,
+    /// both with truncation error O(δ²) (≈ 1e-8 and 1e-6 relative) and rounding error far
+    /// below. Used only at stationary points of the guide, for the direction of its limit
+    /// tangent.
+    pub(crate) fn omega_rate_local(&self, i: usize, u: f64, order: u32) -> Vector3<f64> {
+        let sign = if u <= 0.5 { 1.0 } else { -1.0 };
+        let step = if order == 1 { 1e-4 } else { 1e-3 };
+        let w = |k: f64| self.eval_with_omega_local(i, u + sign * k * step).1;
+        let (w0, w1, w2) = (w(0.0), w(1.0), w(2.0));
+        if order == 1 {
+            (w1 * 4.0 - w0 * 3.0 - w2) * (sign / (2.0 * step))
+        } else {
+            (w0 * 2.0 - w1 * 5.0 + w2 * 4.0 - w(3.0)) * (1.0 / (step * step))
+        }
     }
 }
 
