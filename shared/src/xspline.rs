@@ -389,8 +389,8 @@ impl XSpline {
         Projection { s, distance_m: d }
     }
 
-    /// Global projection: samples the guide at 8 points per mean segment length (8 to 64 per
-    /// segment, so that a segment much longer than its neighbours is not scanned more coarsely),
+    /// Global projection: samples each segment at 8·round(length/mean length) points (8 to 64,
+    /// so that a segment much longer than its neighbours is not scanned more coarsely),
     /// refines the three closest samples and the three best local minima of the sampled
     /// distance (the closest samples can crowd around one minimum) with
     /// [`Self::project_local`], and keeps the closest result. Allocation-free.
@@ -421,7 +421,7 @@ impl XSpline {
             prev = Some((d, s));
         };
         for w in self.knot_s.windows(2) {
-            let n = PER_SEGMENT * ((w[1] - w[0]) / mean).ceil().clamp(1.0, 8.0) as usize;
+            let n = PER_SEGMENT * ((w[1] - w[0]) / mean).round().clamp(1.0, 8.0) as usize;
             for k in 0..n {
                 visit(w[0] + (w[1] - w[0]) * k as f64 / n as f64);
             }
