@@ -19,6 +19,7 @@ mod arclen;
 pub mod decimate;
 pub mod edit;
 pub mod guide;
+mod lookup;
 pub mod pchip;
 pub mod protocol;
 pub mod quat;
