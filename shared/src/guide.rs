@@ -49,7 +49,7 @@ impl KeyPoint {
     }
 }
 
-/// How the guide parameter s is defined (DESIGN §3).
+/// How the guide parameter s is defined (docs/architecture.md §3).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
@@ -198,7 +198,7 @@ pub fn validate_key_point(index: usize, kp: &KeyPoint) -> Result<KeyPoint, Guide
 }
 
 /// Coupled distance d_x = √(|Δp|² + (L·Δθ)²), Sec. 6.1 (Eq. 39 in its dimensionally
-/// consistent lever-arm form, DESIGN §3), with Δθ = 2·atan2(|vec(q_a⁻¹q_b)|, |w|).
+/// consistent lever-arm form, docs/architecture.md §3), with Δθ = 2·atan2(|vec(q_a⁻¹q_b)|, |w|).
 pub fn coupled_distance(a: &KeyPoint, b: &KeyPoint, lever_arm_m: f64) -> f64 {
     let dp = (b.p() - a.p()).norm();
     let dth = quat::angle_between(&a.q(), &b.q());

@@ -1,4 +1,4 @@
-//! REST and WebSocket message types of vguide's public contract (DESIGN §6), shared by the
+//! REST and WebSocket message types of vguide's public contract (docs/architecture.md §6), shared by the
 //! server and the viewer. Quaternions are `[w, x, y, z]`, unit norm; twists and wrenches are
 //! `[v; ω]` / `[f; τ]` in the world frame at the tool centre point; SI units.
 
@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 /// Version of the WebSocket protocol; sent in the `hello` frame.
 pub const PROTOCOL_VERSION: u32 = 1;
 
-/// Controller mode (DESIGN §4).
+/// Controller mode (docs/architecture.md §4).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
@@ -125,7 +125,7 @@ impl Gains {
     }
 }
 
-/// The operator's hand: a pose the tool is pulled towards by a spring (DESIGN §4).
+/// The operator's hand: a pose the tool is pulled towards by a spring (docs/architecture.md §4).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]

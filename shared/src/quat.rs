@@ -89,14 +89,14 @@ pub fn exp(v: &Vector3<f64>) -> Quat {
 }
 
 /// Eq. (11): Slerp(u; p, q) = p·exp(u·log(p⁻¹q)), with no sign flip inside
-/// (the caller fixes signs of the keys once, DESIGN §3).
+/// (the caller fixes signs of the keys once, docs/architecture.md §3).
 #[inline]
 pub fn slerp(u: f64, p: &Quat, q: &Quat) -> Quat {
     p * exp(&(log(&(conj(p) * q)) * u))
 }
 
 /// Rotation vector (axis·angle, rad) of a unit quaternion, taking the shorter of q and −q,
-/// so the angle is in [0, π]. Used for the controller's orientation error (DESIGN §4).
+/// so the angle is in [0, π]. Used for the controller's orientation error (docs/architecture.md §4).
 #[inline]
 pub fn rotation_vector(q: &Quat) -> Vector3<f64> {
     if q.w < 0.0 {

@@ -4,7 +4,7 @@
 - positions: scipy.interpolate.Akima1DInterpolator (default method "akima", not "makima"),
   one interpolator per coordinate over t_i = i;
 - g: s -> t: scipy.interpolate.PchipInterpolator;
-- orientations: a literal SQUAD written from DESIGN.md §3 on numpy-quaternion's quaternion
+- orientations: a literal SQUAD written from docs/architecture.md §3 on numpy-quaternion's quaternion
   type (its multiply, log, exp), with numpy-quaternion's own slerp as a cross-check;
 - chord XSpline: the composition of the three above.
 
@@ -43,10 +43,10 @@ def akima_case(name, points):
     t = np.arange(n, dtype=float)
     at = eval_params(n)
     if n == 2:
-        # Akima1DInterpolator has no defined end rule for two points: DESIGN §3 says a line.
+        # Akima1DInterpolator has no defined end rule for two points: docs/architecture.md §3 says a line.
         value = points[0] + np.outer(at, points[1] - points[0])
         deriv = np.tile(points[1] - points[0], (len(at), 1))
-        oracle = "straight line (DESIGN §3: two key points)"
+        oracle = "straight line (docs/architecture.md §3: two key points)"
     else:
         value = np.zeros((len(at), 3))
         deriv = np.zeros((len(at), 3))
@@ -130,13 +130,13 @@ def qexp(v):
 
 
 def slerp(u, p, q):
-    """DESIGN §3: Slerp(u; p, q) = p·exp(u·log(p⁻¹q)), no sign flip inside."""
+    """docs/architecture.md §3: Slerp(u; p, q) = p·exp(u·log(p⁻¹q)), no sign flip inside."""
     return p * qexp(u * qlog(p.inverse() * q))
 
 
 def squad_eval(keys_in, ts):
     keys = list(keys_in)
-    # DESIGN §3: flip signs so consecutive keys have a non-negative dot product.
+    # docs/architecture.md §3: flip signs so consecutive keys have a non-negative dot product.
     for i in range(1, len(keys)):
         a, b = nq.as_float_array(keys[i - 1]), nq.as_float_array(keys[i])
         if np.dot(a, b) < 0:
