@@ -1,7 +1,7 @@
 //! The viewer's one REST client, typed both ways: each method builds its request from
 //! `vguide_shared::protocol` types (the URL is built here and nowhere else), and each answer
 //! comes back through [`ApiClient::poll`] decoded into an [`ApiReply`] (or a [`Failure`]).
-//! The transport is a trait: `ehttp` in the browser ([`http`]), a recorder in tests.
+//! The transport is a trait: `ehttp` in the browser (the wasm-only `http` module), a recorder in tests.
 
 #[cfg(target_arch = "wasm32")]
 pub mod http;
