@@ -20,7 +20,8 @@ pub struct Config {
     /// `--database-url sqlite://PATH`.
     #[arg(long, env = "VGUIDE_DB", default_value = "./vguide.db")]
     pub db: PathBuf,
-    /// Database URL: `sqlite://PATH` (default: `sqlite://` + `--db`).
+    /// Database URL: `sqlite://PATH` or `postgres://USER[:PASSWORD]@HOST[:PORT]/DB`
+    /// (default: `sqlite://` + `--db`).
     #[arg(long, env = "VGUIDE_DATABASE_URL")]
     pub database_url: Option<String>,
     /// Folder with the built viewer (index.html, JS, wasm).

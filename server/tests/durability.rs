@@ -1,5 +1,12 @@
 //! An acknowledged write survives `kill -9` and restart: the real `vguide-server` binary,
-//! killed with SIGKILL right after the 201, restarted on the same database.
+//! killed with SIGKILL right after the 201, restarted on the same database; once on a SQLite
+//! file, once on a throwaway Postgres (docs/architecture.md §9).
+
+// The test Postgres of vguide-tests (std and anyhow only), shared by path: vguide-tests
+// depends on this crate, so it cannot be a dev-dependency.
+#[allow(dead_code)]
+#[path = "../../tests/src/pg.rs"]
+mod pg;
 
 use std::io::{Read, Write};
 use std::net::TcpStream;
@@ -14,10 +21,10 @@ fn free_port() -> u16 {
         .port()
 }
 
-fn start(db: &std::path::Path, port: u16) -> Child {
+/// Starts the server with `--database-url url`.
+fn start(url: &str, port: u16) -> Child {
     let child = Command::new(env!("CARGO_BIN_EXE_vguide-server"))
-        .args(["--bind", &format!("127.0.0.1:{port}"), "--db"])
-        .arg(db)
+        .args(["--bind", &format!("127.0.0.1:{port}"), "--database-url", url])
         .args(["--max-sessions", "4", "--rt-workers", "1", "--log", "warn"])
         .stdout(Stdio::null())
         .stderr(Stdio::inherit())
@@ -58,12 +65,24 @@ fn http(port: u16, method: &str, path: &str, body: &str) -> (u16, String) {
 }
 
 #[test]
-fn acknowledged_writes_survive_kill_9() {
+fn acknowledged_writes_survive_kill_9_sqlite() {
     let dir = std::env::temp_dir().join(format!("vguide-kill9-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let db = dir.join("k.db");
+    kill_9_and_restart(&format!("sqlite://{}", dir.join("k.db").display()));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn acknowledged_writes_survive_kill_9_postgres() {
+    let cluster = pg::PgCluster::start(pg::TEST_SETTINGS).expect("start the test Postgres");
+    kill_9_and_restart(&cluster.create_database().expect("create a database"));
+}
+
+/// Creates guides and a version, SIGKILLs the server right after the 201s, restarts it on
+/// the same database and finds every acknowledged write.
+fn kill_9_and_restart(url: &str) {
     let port = free_port();
-    let mut server = start(&db, port);
+    let mut server = start(url, port);
     let kp = |x: f64| format!(r#"{{"position":[{x},0.1,0.3],"orientation":[0,1,0,0]}}"#);
     let mut created = Vec::new();
     for i in 0..5 {
@@ -83,7 +102,7 @@ fn acknowledged_writes_survive_kill_9() {
     server.kill().unwrap();
     server.wait().unwrap();
     let port = free_port();
-    let mut server = start(&db, port);
+    let mut server = start(url, port);
     let (status, list) = http(port, "GET", "/api/v1/guides", "");
     assert_eq!(status, 200);
     for i in 0..5 {
@@ -97,5 +116,4 @@ fn acknowledged_writes_survive_kill_9() {
     assert!(v2.contains(r#""position":[0.55,0.1,0.3]"#), "{v2}");
     server.kill().unwrap();
     server.wait().unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
 }

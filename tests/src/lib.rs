@@ -2,10 +2,12 @@
 //!
 //! Support for the end-to-end tests: a real server on an ephemeral port ([`TestServer`]), a
 //! small REST client ([`Api`]) and WebSocket helpers ([`Ws`]), the headless browser driver
-//! ([`cdp`]), a TCP proxy that can cut the link ([`proxy`]) and the virtual trainee of the
-//! contour task ([`trainee`]).
+//! ([`cdp`]), a TCP proxy that can cut the link ([`proxy`]), the virtual trainee of the
+//! contour task ([`trainee`]) and a throwaway Postgres ([`pg`]). Suites run against both
+//! storage backends ([`Backend`], [`backend_tests!`]).
 
 pub mod cdp;
+pub mod pg;
 pub mod proxy;
 pub mod trainee;
 
@@ -21,8 +23,94 @@ use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
 use vguide_server::config::Config;
 
+/// A storage backend to run a test against (docs/architecture.md §9).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backend {
+    /// A SQLite file in a temp dir.
+    Sqlite,
+    /// A fresh database on this test binary's throwaway Postgres ([`pg::shared`]).
+    Postgres,
+}
+
+impl Backend {
+    /// Both backends.
+    pub const ALL: [Backend; 2] = [Backend::Sqlite, Backend::Postgres];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Sqlite => "sqlite",
+            Self::Postgres => "postgres",
+        }
+    }
+}
+
+/// A test configuration on a fresh, empty database of `backend`: a SQLite file in the returned
+/// temp dir (keep it alive), or a new Postgres database (`database_url`).
+pub async fn test_config(backend: Backend) -> Result<(Config, tempfile::TempDir)> {
+    let dir = tempfile::tempdir()?;
+    let mut config = Config::for_tests(dir.path().join("vguide.db"));
+    if backend == Backend::Postgres {
+        config.database_url = Some(postgres_database().await?);
+    }
+    Ok((config, dir))
+}
+
+/// A fresh, empty database: its URL and, for SQLite, the temp dir of its file (deleted on drop).
+pub struct TestDb {
+    pub url: String,
+    _dir: Option<tempfile::TempDir>,
+}
+
+/// A fresh, empty database of `backend`.
+pub async fn fresh_database(backend: Backend) -> Result<TestDb> {
+    match backend {
+        Backend::Sqlite => {
+            let dir = tempfile::tempdir()?;
+            Ok(TestDb {
+                url: format!("sqlite://{}", dir.path().join("vguide.db").display()),
+                _dir: Some(dir),
+            })
+        }
+        Backend::Postgres => Ok(TestDb {
+            url: postgres_database().await?,
+            _dir: None,
+        }),
+    }
+}
+
+/// A new database on this binary's shared Postgres (started on first use).
+async fn postgres_database() -> Result<String> {
+    tokio::task::spawn_blocking(pg::fresh_database)
+        .await
+        .context("creating a Postgres database")?
+}
+
+/// Runs each `async fn NAME(backend: Backend) -> anyhow::Result<()>` of the test file as two
+/// tests, `sqlite::NAME` and `postgres::NAME`: one test body, two backends.
+#[macro_export]
+macro_rules! backend_tests {
+    ($($name:ident),+ $(,)?) => {
+        mod sqlite {
+            $(
+                #[tokio::test]
+                async fn $name() -> anyhow::Result<()> {
+                    super::$name($crate::Backend::Sqlite).await
+                }
+            )+
+        }
+        mod postgres {
+            $(
+                #[tokio::test]
+                async fn $name() -> anyhow::Result<()> {
+                    super::$name($crate::Backend::Postgres).await
+                }
+            )+
+        }
+    };
+}
+
 /// A real vguide server (in this process) on 127.0.0.1 and an ephemeral port, with its own
-/// SQLite file.
+/// database (SQLite file or Postgres database).
 pub struct TestServer {
     pub base: String,
     pub addr: std::net::SocketAddr,
@@ -34,10 +122,14 @@ pub struct TestServer {
 }
 
 impl TestServer {
-    /// A server on a fresh database.
+    /// A server on a fresh SQLite database.
     pub async fn spawn() -> Result<Self> {
-        let dir = tempfile::tempdir()?;
-        let config = Config::for_tests(dir.path().join("vguide.db"));
+        Self::spawn_with_backend(Backend::Sqlite).await
+    }
+
+    /// A server on a fresh database of `backend`.
+    pub async fn spawn_with_backend(backend: Backend) -> Result<Self> {
+        let (config, dir) = test_config(backend).await?;
         let mut s = Self::spawn_with(config).await?;
         s._dir = Some(dir);
         Ok(s)

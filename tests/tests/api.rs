@@ -1,10 +1,12 @@
 //! REST API end to end against a real server on an ephemeral port: every route's happy path,
 //! auth failures, invalid input of each kind (4xx naming the field, nothing changed), versions
-//! and revert, restart on the same database.
+//! and revert, restart on the same database, concurrent writers; each test once on SQLite and
+//! once on Postgres (`sqlite::NAME`, `postgres::NAME`).
 
 use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
-use vguide_tests::{Api, TestServer, arr};
+use std::sync::Arc;
+use vguide_tests::{Api, Backend, TestServer, arr, backend_tests, pg, test_config};
 
 fn kp(x: f64, y: f64, z: f64) -> Value {
     json!({ "position": [x, y, z], "orientation": [0.0, 1.0, 0.0, 0.0] })
@@ -18,9 +20,19 @@ fn line(n: usize) -> Value {
     )
 }
 
-#[tokio::test]
-async fn guide_routes_happy_path() -> anyhow::Result<()> {
-    let srv = TestServer::spawn().await?;
+backend_tests!(
+    guide_routes_happy_path,
+    session_routes_happy_path,
+    meta_routes,
+    every_auth_failure,
+    invalid_input_is_rejected_and_changes_nothing,
+    session_limit,
+    restart_on_the_same_database_keeps_everything,
+    concurrent_writers_on_two_servers,
+);
+
+async fn guide_routes_happy_path(backend: Backend) -> anyhow::Result<()> {
+    let srv = TestServer::spawn_with_backend(backend).await?;
     let api = srv.api();
     let v1 = api.create_guide("demo", &line(5)).await?;
     assert_eq!(v1["version"], 1);
@@ -155,9 +167,8 @@ async fn guide_routes_happy_path() -> anyhow::Result<()> {
     Ok(())
 }
 
-#[tokio::test]
-async fn session_routes_happy_path() -> anyhow::Result<()> {
-    let srv = TestServer::spawn().await?;
+async fn session_routes_happy_path(backend: Backend) -> anyhow::Result<()> {
+    let srv = TestServer::spawn_with_backend(backend).await?;
     let api = srv.api();
     let v = api.create_guide("line", &line(4)).await?;
     let id = v["id"].as_i64().unwrap();
@@ -258,9 +269,8 @@ async fn session_routes_happy_path() -> anyhow::Result<()> {
     Ok(())
 }
 
-#[tokio::test]
-async fn meta_routes() -> anyhow::Result<()> {
-    let srv = TestServer::spawn().await?;
+async fn meta_routes(backend: Backend) -> anyhow::Result<()> {
+    let srv = TestServer::spawn_with_backend(backend).await?;
     let api = srv.api();
     let doc = api.get("/api/v1/openapi.json").await?;
     assert_eq!(doc.status, StatusCode::OK);
@@ -324,9 +334,8 @@ async fn meta_routes() -> anyhow::Result<()> {
     Ok(())
 }
 
-#[tokio::test]
-async fn every_auth_failure() -> anyhow::Result<()> {
-    let srv = TestServer::spawn().await?;
+async fn every_auth_failure(backend: Backend) -> anyhow::Result<()> {
+    let srv = TestServer::spawn_with_backend(backend).await?;
     let api = srv.api();
     let s = api.create_session(&json!({ "clock": "manual" })).await?;
     let calls: Vec<(Method, &str, Value)> = vec![
@@ -370,8 +379,7 @@ async fn every_auth_failure() -> anyhow::Result<()> {
     srv.stop().await?;
 
     // With --api-token, guide mutations need it; reads do not.
-    let dir = tempfile::tempdir()?;
-    let mut cfg = vguide_server::config::Config::for_tests(dir.path().join("t.db"));
+    let (mut cfg, _dir) = test_config(backend).await?;
     cfg.api_token = Some("secret".into());
     let srv = TestServer::spawn_with(cfg).await?;
     let api = srv.api();
@@ -429,9 +437,8 @@ async fn every_auth_failure() -> anyhow::Result<()> {
 }
 
 /// Every invalid request gets a 4xx naming the field, and changes nothing.
-#[tokio::test]
-async fn invalid_input_is_rejected_and_changes_nothing() -> anyhow::Result<()> {
-    let srv = TestServer::spawn().await?;
+async fn invalid_input_is_rejected_and_changes_nothing(backend: Backend) -> anyhow::Result<()> {
+    let srv = TestServer::spawn_with_backend(backend).await?;
     let api = srv.api();
     let v1 = api.create_guide("base", &line(4)).await?;
     let id = v1["id"].as_i64().unwrap();
@@ -740,10 +747,8 @@ async fn invalid_input_is_rejected_and_changes_nothing() -> anyhow::Result<()> {
     Ok(())
 }
 
-#[tokio::test]
-async fn session_limit() -> anyhow::Result<()> {
-    let dir = tempfile::tempdir()?;
-    let mut cfg = vguide_server::config::Config::for_tests(dir.path().join("l.db"));
+async fn session_limit(backend: Backend) -> anyhow::Result<()> {
+    let (mut cfg, _dir) = test_config(backend).await?;
     cfg.max_sessions = 2;
     let srv = TestServer::spawn_with(cfg).await?;
     let api = srv.api();
@@ -759,10 +764,8 @@ async fn session_limit() -> anyhow::Result<()> {
     Ok(())
 }
 
-#[tokio::test]
-async fn restart_on_the_same_database_keeps_everything() -> anyhow::Result<()> {
-    let dir = tempfile::tempdir()?;
-    let cfg = vguide_server::config::Config::for_tests(dir.path().join("keep.db"));
+async fn restart_on_the_same_database_keeps_everything(backend: Backend) -> anyhow::Result<()> {
+    let (cfg, _dir) = test_config(backend).await?;
     let srv = TestServer::spawn_with(cfg.clone()).await?;
     let api = srv.api();
     let v = api.create_guide("kept", &line(4)).await?;
@@ -800,5 +803,103 @@ async fn restart_on_the_same_database_keeps_everything() -> anyhow::Result<()> {
             .json,
         v
     );
+    Ok(())
+}
+
+/// 8 and 32 concurrent REST writers on one guide, spread over two servers on one database (two
+/// instances): with `base_version` exactly one wins and every other gets 409; without, every
+/// edit lands as its own version. Never a 5xx.
+async fn concurrent_writers_on_two_servers(backend: Backend) -> anyhow::Result<()> {
+    let (cfg, _dir) = test_config(backend).await?;
+    let a = TestServer::spawn_with(cfg.clone()).await?;
+    let b = TestServer::spawn_with(cfg).await?;
+    let apis = [a.api(), b.api()];
+    let id = apis[0].create_guide("raced", &line(4)).await?["id"]
+        .as_i64()
+        .unwrap();
+    let mut latest = 1;
+    for writers in [8usize, 32] {
+        for base in [Some(latest), None] {
+            let query = base.map_or(String::new(), |b| format!("?base_version={b}"));
+            let tasks: Vec<_> = (0..writers)
+                .map(|w| {
+                    let api = apis[w % 2].clone();
+                    let path = format!("/api/v1/guides/{id}/key_points/1{query}");
+                    tokio::spawn(async move {
+                        api.put(&path, None, &kp(0.45, 0.11 + 1e-4 * w as f64, 0.3))
+                            .await
+                    })
+                })
+                .collect();
+            let mut versions = Vec::new();
+            let mut conflicts = 0;
+            for t in tasks {
+                let r = t.await??;
+                match r.status {
+                    StatusCode::CREATED => versions.push(r.json["version"].as_u64().unwrap()),
+                    StatusCode::CONFLICT if base.is_some() => {
+                        assert_eq!(r.code(), "version_conflict");
+                        conflicts += 1;
+                    }
+                    other => panic!("{writers} writers, base {base:?}: {other} {}", r.json),
+                }
+            }
+            versions.sort();
+            let won = if base.is_some() { 1 } else { writers };
+            assert_eq!(versions, (latest + 1..=latest + won as u64).collect::<Vec<_>>());
+            assert_eq!(conflicts, writers - won);
+            latest += won as u64;
+        }
+    }
+    for api in &apis {
+        assert_eq!(
+            api.get(&format!("/api/v1/guides/{id}")).await?.json["version"],
+            latest
+        );
+    }
+    Ok(())
+}
+
+/// Postgres going down under a live session: store calls answer 503 `store_unavailable` (a JSON
+/// error), the session's loop keeps running; Postgres back: writes work again.
+#[tokio::test]
+async fn postgres_outage_is_503_and_recovers() -> anyhow::Result<()> {
+    let cluster = Arc::new(
+        tokio::task::spawn_blocking(|| pg::PgCluster::start(pg::TEST_SETTINGS)).await??,
+    );
+    let (mut cfg, _dir) = test_config(Backend::Sqlite).await?;
+    cfg.database_url = Some(cluster.create_database()?);
+    let srv = TestServer::spawn_with(cfg).await?;
+    let api = srv.api();
+    let id = api.create_guide("before", &line(4)).await?["id"]
+        .as_i64()
+        .unwrap();
+    let s = api
+        .create_session(&json!({ "clock": "manual", "guide_id": id, "mode": "guided" }))
+        .await?;
+    let c = cluster.clone();
+    tokio::task::spawn_blocking(move || c.stop_server()).await??;
+    let create = json!({ "name": "during", "key_points": line(3) });
+    let r = api.post("/api/v1/guides", None, &create).await?;
+    assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", r.json);
+    assert_eq!(r.code(), "store_unavailable");
+    assert!(r.json["error"]["message"].as_str().is_some_and(|m| !m.is_empty()));
+    let edit = format!("/api/v1/guides/{id}/key_points/1");
+    let r = api.put(&edit, None, &kp(0.45, 0.115, 0.3)).await?;
+    assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", r.json);
+    assert_eq!(r.code(), "store_unavailable");
+    let r = api.get("/api/v1/guides").await?;
+    assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", r.json);
+    // The live session does not need the store.
+    let before = s.state().await?["tick"].as_u64().unwrap();
+    assert_eq!(s.step(100).await?["tick"].as_u64().unwrap(), before + 100);
+    let c = cluster.clone();
+    tokio::task::spawn_blocking(move || c.start_server()).await??;
+    api.create_guide("after", &line(3)).await?;
+    let r = api.put(&edit, None, &kp(0.45, 0.115, 0.3)).await?;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
+    assert_eq!(s.attach(id, None).await?["guide"]["version"], 2);
+    assert_eq!(api.get("/api/v1/guides").await?.json.as_array().unwrap().len(), 2);
+    srv.stop().await?;
     Ok(())
 }

@@ -1,12 +1,13 @@
 //! The whole teaching workflow through the API with a scripted operator hand (manual clock):
 //! phase 1 (key points in `free`), phase 2 (orientations in `guided_translation`), a local
 //! refinement in `soft` with continuous sampling, ending with a 6D guide on the demonstrated
-//! path. Also the same buttons over the WebSocket.
+//! path. Also the same buttons over the WebSocket. Each test once on SQLite and once on
+//! Postgres.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde_json::{Value, json};
 use std::time::Duration;
-use vguide_tests::{SessionHandle, TestServer, arr, distance_to_polyline};
+use vguide_tests::{Backend, SessionHandle, TestServer, arr, backend_tests, distance_to_polyline};
 
 /// The demonstrated path: a curve in the plane z = 0.30 in front of the arm.
 fn path(u: f64) -> Vector3<f64> {
@@ -56,9 +57,13 @@ fn tool_p(st: &Value) -> Vector3<f64> {
     Vector3::from(arr::<3>(&st["tool"]["position"]))
 }
 
-#[tokio::test]
-async fn phase_1_phase_2_refinement_through_the_api() -> anyhow::Result<()> {
-    let srv = TestServer::spawn().await?;
+backend_tests!(
+    phase_1_phase_2_refinement_through_the_api,
+    teaching_over_the_websocket,
+);
+
+async fn phase_1_phase_2_refinement_through_the_api(backend: Backend) -> anyhow::Result<()> {
+    let srv = TestServer::spawn_with_backend(backend).await?;
     let api = srv.api();
     let s = api.create_session(&json!({ "clock": "manual" })).await?;
     let start = tool_p(&s.state().await?);
@@ -229,9 +234,8 @@ async fn phase_1_phase_2_refinement_through_the_api() -> anyhow::Result<()> {
 }
 
 /// The record / finish / cancel / mode buttons and the hand over the WebSocket.
-#[tokio::test]
-async fn teaching_over_the_websocket() -> anyhow::Result<()> {
-    let srv = TestServer::spawn().await?;
+async fn teaching_over_the_websocket(backend: Backend) -> anyhow::Result<()> {
+    let srv = TestServer::spawn_with_backend(backend).await?;
     let api = srv.api();
     let s = api.create_session(&json!({ "clock": "manual" })).await?;
     let mut ws = s.ws(100.0, true).await?;

@@ -6,7 +6,7 @@ use reqwest::StatusCode;
 use serde_json::json;
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
-use vguide_tests::TestServer;
+use vguide_tests::{Backend, TestServer, backend_tests};
 
 async fn count_states(ws: &mut vguide_tests::Ws, secs: f64) -> anyhow::Result<(usize, Vec<u64>)> {
     let t0 = Instant::now();
@@ -165,9 +165,11 @@ async fn observers_origin_and_rate_limit() -> anyhow::Result<()> {
     Ok(())
 }
 
-#[tokio::test]
-async fn guide_and_mode_changes_are_pushed() -> anyhow::Result<()> {
-    let srv = TestServer::spawn().await?;
+// The one test here that goes through storage runs on both backends.
+backend_tests!(guide_and_mode_changes_are_pushed);
+
+async fn guide_and_mode_changes_are_pushed(backend: Backend) -> anyhow::Result<()> {
+    let srv = TestServer::spawn_with_backend(backend).await?;
     let api = srv.api();
     let kps = json!([
         { "position": [0.45, 0.05, 0.35], "orientation": [0, 1, 0, 0] },
@@ -200,7 +202,8 @@ async fn guide_and_mode_changes_are_pushed() -> anyhow::Result<()> {
     );
     let push = t0.elapsed();
     eprintln!(
-        "WS edit → guide_changed push: {:.1} ms",
+        "WS edit → guide_changed push ({}): {:.1} ms",
+        backend.name(),
         push.as_secs_f64() * 1e3
     );
     assert!(push < Duration::from_millis(500));

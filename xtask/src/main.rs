@@ -23,9 +23,11 @@ fn main() -> Result<()> {
                  run         build the viewer and the server (release), start the server on\n              \
                  127.0.0.1:8080 (VGUIDE_BIND), create the contour demo and print its URL;\n              \
                  extra arguments go to vguide-server\n  \
-                 test        install what is missing (wasm32 target, Debian's chromium), then fmt,\n              \
+                 test        install what is missing (wasm32 target, Debian's chromium and\n              \
+                 postgresql), then fmt,\n              \
                  clippy, wasm32 check, dependency-boundary check, docs, the viewer\n              \
-                 bundle and all tests (browser tests included)\n  \
+                 bundle and all tests (browser tests included; the API, teaching,\n              \
+                 storage and durability suites on SQLite and on a throwaway Postgres)\n  \
                  build-web   build the WASM viewer into web/dist/"
             );
             bail!("unknown or missing command")
@@ -120,26 +122,60 @@ fn check_dependency_boundaries() -> Result<()> {
     Ok(())
 }
 
+/// Whether this process runs as root (apt-get needs it).
+fn running_as_root() -> bool {
+    output(Command::new("id").arg("-u"))
+        .map(|u| u.trim() == "0")
+        .unwrap_or(false)
+}
+
+/// `apt-get install` of Debian packages (as root), for what `why` needs.
+fn apt_install(packages: &[&str], why: &str) -> Result<()> {
+    if !running_as_root() {
+        bail!("{why}: run `sudo apt-get install -y {}`", packages.join(" "));
+    }
+    run(Command::new("apt-get").arg("update"))?;
+    run(Command::new("apt-get")
+        .args(["install", "-y", "--no-install-recommends"])
+        .args(packages)
+        .env("DEBIAN_FRONTEND", "noninteractive"))
+}
+
 /// Debian's Chromium for the browser tests: installed with apt-get when missing (as root).
 fn ensure_chromium() -> Result<()> {
     if Path::new("/usr/bin/chromium").exists() {
         return Ok(());
     }
-    let root_user = output(Command::new("id").arg("-u"))
-        .map(|u| u.trim() == "0")
-        .unwrap_or(false);
-    if !root_user {
-        bail!("the browser tests need Debian's chromium: run `sudo apt-get install -y chromium`");
+    apt_install(&["chromium"], "the browser tests need Debian's chromium")
+}
+
+/// Debian's Postgres server binaries (`/usr/lib/postgresql/<N>/bin`): the suites that run on
+/// both storage backends start their own throwaway clusters with them (`tests/src/pg.rs`,
+/// docs/architecture.md §9). Installed with apt-get when missing (as root); `VGUIDE_PG_BIN`
+/// names another folder.
+fn ensure_postgresql() -> Result<()> {
+    if std::env::var_os("VGUIDE_PG_BIN").is_some() {
+        return Ok(());
     }
-    run(Command::new("apt-get").arg("update"))?;
-    run(Command::new("apt-get")
-        .args(["install", "-y", "--no-install-recommends", "chromium"])
-        .env("DEBIAN_FRONTEND", "noninteractive"))
+    let installed = std::fs::read_dir("/usr/lib/postgresql")
+        .map(|dir| {
+            dir.flatten()
+                .any(|e| e.path().join("bin").join("initdb").exists())
+        })
+        .unwrap_or(false);
+    if installed {
+        return Ok(());
+    }
+    apt_install(
+        &["postgresql"],
+        "the storage tests need Debian's postgresql (initdb, pg_ctl)",
+    )
 }
 
 fn test(_args: &[String]) -> Result<()> {
     ensure_wasm_target()?;
     ensure_chromium()?;
+    ensure_postgresql()?;
     run(cargo().args(["fmt", "--all", "--", "--check"]))?;
     run(cargo().args([
         "clippy",

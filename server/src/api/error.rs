@@ -125,6 +125,11 @@ impl From<StorageError> for ApiError {
                 ApiError::conflict("version_conflict", e.to_string())
                     .with_details(json!({ "latest_version": latest }))
             }
+            StorageError::Unavailable { .. } => ApiError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "store_unavailable",
+                e.to_string(),
+            ),
             other => ApiError::internal(other.to_string()),
         }
     }

@@ -1,9 +1,12 @@
-//! Persistence of guides, their immutable versions and teaching recordings, behind one trait
-//! ([`Storage`]) with one module per backend (docs/architecture.md, "Storage"). [`open`] picks
-//! the backend from a database URL. No backend-specific SQL lives outside its module.
+//! Persistence of guides, their immutable versions, teaching recordings and session summaries,
+//! behind one trait ([`Storage`]) with one module per backend (docs/architecture.md §9):
+//! [`sqlite`] and [`postgres`]. [`open`] picks the backend from a database URL. No
+//! backend-specific SQL lives outside its module.
 
+pub mod postgres;
 pub mod sqlite;
 
+pub use postgres::PostgresStorage;
 pub use sqlite::SqliteStorage;
 
 use serde::Serialize;
@@ -12,7 +15,9 @@ use std::pin::Pin;
 use std::sync::Arc;
 use vguide_shared::GuideSpec;
 use vguide_shared::KeyPoint;
-use vguide_shared::protocol::{Change, GuideSummary, GuideVersion, RecordingKind, VersionSummary};
+use vguide_shared::protocol::{
+    Change, ClockKind, GuideSummary, GuideVersion, Mode, RecordingKind, VersionSummary,
+};
 
 /// Storage failures.
 #[derive(Debug, thiserror::Error)]
@@ -23,15 +28,49 @@ pub enum StorageError {
     /// Another writer created a version first (optimistic concurrency).
     #[error("guide {id} is at version {latest}, not {expected}")]
     Conflict { id: i64, expected: u32, latest: u32 },
+    /// The store cannot be reached: connection refused or lost, no pooled connection within
+    /// the acquire timeout, the database shutting down. Retrying later may succeed.
+    #[error("the store cannot be reached: {source}")]
+    Unavailable {
+        #[source]
+        source: sqlx::Error,
+    },
     /// The database failed.
     #[error("database error: {0}")]
-    Database(#[from] sqlx::Error),
+    Database(#[source] sqlx::Error),
     /// A stored row could not be decoded.
     #[error("corrupt row: {0}")]
     Corrupt(String),
+    /// A row to store is invalid (`field` names the column).
+    #[error("invalid {field}: {reason}")]
+    InvalidRow { field: &'static str, reason: String },
     /// The database URL names no backend vguide has.
-    #[error("unsupported database URL `{url}`: use sqlite://PATH")]
+    #[error("unsupported database URL `{url}`: use sqlite://PATH or postgres://USER@HOST/DB")]
     UnsupportedUrl { url: String },
+}
+
+impl From<sqlx::Error> for StorageError {
+    /// Transport failures (I/O, TLS, pool timeout or closed, a crashed worker) are
+    /// [`StorageError::Unavailable`]; each backend classifies its own error codes on top.
+    fn from(e: sqlx::Error) -> Self {
+        match e {
+            sqlx::Error::Io(_)
+            | sqlx::Error::Tls(_)
+            | sqlx::Error::PoolTimedOut
+            | sqlx::Error::PoolClosed
+            | sqlx::Error::WorkerCrashed => Self::Unavailable { source: e },
+            e => Self::Database(e),
+        }
+    }
+}
+
+impl From<sqlx::migrate::MigrateError> for StorageError {
+    fn from(e: sqlx::migrate::MigrateError) -> Self {
+        match e {
+            sqlx::migrate::MigrateError::Execute(e) => e.into(),
+            e => Self::Database(e.into()),
+        }
+    }
 }
 
 /// A boxed future of a storage call.
@@ -59,6 +98,94 @@ pub struct RecordingRow {
     pub guide: Option<(i64, u32)>,
 }
 
+/// The robot of a session summary unless it says otherwise.
+pub const DEFAULT_ROBOT: &str = "ur5e";
+
+/// The persisted summary of a session (docs/architecture.md §9): enough to restart it after a
+/// restart or on another instance (robot, scenario, mode, guide, arm configuration, a hash of
+/// its operator token) and who runs it (owner instance, its URL, the lease). The store keeps
+/// what it is given; leases and ownership are decided by the caller.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SessionRow {
+    /// Session id.
+    pub id: String,
+    /// SHA-256 of the operator token, lowercase hex ([`token_sha256`]); never the token.
+    pub token_sha256: String,
+    pub clock: ClockKind,
+    /// Robot name ([`DEFAULT_ROBOT`] unless another robot).
+    pub robot: String,
+    pub scenario: Option<String>,
+    pub mode: Mode,
+    pub guide_id: Option<i64>,
+    /// The version running (with `follow_latest`, the latest one the session has swapped in).
+    pub guide_version: Option<u32>,
+    /// The session follows the guide's new versions.
+    pub follow_latest: bool,
+    /// Arm configuration: joint positions (rad; m for prismatic joints).
+    pub q: Vec<f64>,
+    /// Id of the instance that runs the session's loop.
+    pub owner: Option<String>,
+    /// Public base URL of that instance.
+    pub owner_url: Option<String>,
+    /// End of the owner's lease, Unix time, ms.
+    pub lease_until_unix_ms: Option<i64>,
+    /// When this summary was taken, Unix time, ms.
+    pub updated_at_unix_ms: i64,
+}
+
+impl SessionRow {
+    /// Checks what both backends must refuse alike: a token hash that is not 64 lowercase hex
+    /// digits, a non-finite joint position, a version without a guide or below 1.
+    pub fn validate(&self) -> Result<(), StorageError> {
+        let invalid = |field, reason: &str| {
+            Err(StorageError::InvalidRow {
+                field,
+                reason: reason.to_string(),
+            })
+        };
+        if self.id.is_empty() {
+            return invalid("id", "empty");
+        }
+        if self.token_sha256.len() != 64
+            || !self
+                .token_sha256
+                .bytes()
+                .all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
+        {
+            return invalid("token_sha256", "not 64 lowercase hex digits");
+        }
+        if let Some(i) = self.q.iter().position(|v| !v.is_finite()) {
+            return Err(StorageError::InvalidRow {
+                field: "q",
+                reason: format!("q[{i}] is not finite"),
+            });
+        }
+        match (self.guide_id, self.guide_version) {
+            (None, Some(_)) => return invalid("guide_version", "a version without a guide"),
+            (_, Some(0)) => return invalid("guide_version", "versions start at 1"),
+            (_, Some(v)) if v > i32::MAX as u32 => return invalid("guide_version", "too large"),
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// SHA-256 of an operator token, lowercase hex: what [`SessionRow::token_sha256`] holds.
+pub fn token_sha256(token: &str) -> String {
+    use sha2::Digest;
+    let digest = sha2::Sha256::digest(token.as_bytes());
+    let mut hex = String::with_capacity(64);
+    for b in digest {
+        hex.push_str(&format!("{b:02x}"));
+    }
+    hex
+}
+
+/// Unix time of now, ms.
+pub fn now_unix_ms() -> i64 {
+    (time::OffsetDateTime::now_utc().unix_timestamp_nanos() / 1_000_000) as i64
+}
+
 /// What the server needs from a database.
 pub trait Storage: Send + Sync {
     /// Creates a guide with its version 1.
@@ -79,25 +206,47 @@ pub trait Storage: Send + Sync {
     fn save_recording(&self, r: RecordingRow) -> Fut<'_, i64>;
     /// Number of stored recordings (metrics, tests).
     fn count_recordings(&self) -> Fut<'_, i64>;
-    /// Flushes and closes (checkpoints the WAL).
+    /// Inserts or replaces the summary of session `row.id` ([`SessionRow::validate`] first).
+    fn upsert_session<'a>(&'a self, row: &'a SessionRow) -> Fut<'a, ()>;
+    /// One session summary.
+    fn session<'a>(&'a self, id: &'a str) -> Fut<'a, Option<SessionRow>>;
+    /// All session summaries, by id.
+    fn list_sessions(&self) -> Fut<'_, Vec<SessionRow>>;
+    /// Deletes a session summary; false if there was none.
+    fn delete_session<'a>(&'a self, id: &'a str) -> Fut<'a, bool>;
+    /// A round trip to the store: `Unavailable` when it cannot be reached.
+    fn ping(&self) -> Fut<'_, ()>;
+    /// Flushes and closes (SQLite checkpoints its WAL).
     fn close(&self) -> Fut<'_, ()>;
+}
+
+/// An RFC 3339 UTC timestamp, truncated to the millisecond.
+pub fn rfc3339(t: time::OffsetDateTime) -> String {
+    let t = truncate_to_ms(t);
+    t.format(&time::format_description::well_known::Rfc3339)
+        .unwrap_or_else(|_| t.unix_timestamp().to_string())
 }
 
 /// RFC 3339 UTC timestamp of now, millisecond precision.
 pub fn now_rfc3339() -> String {
-    let now = time::OffsetDateTime::now_utc();
-    let now = now
-        .replace_nanosecond(now.millisecond() as u32 * 1_000_000)
-        .unwrap_or(now);
-    now.format(&time::format_description::well_known::Rfc3339)
-        .unwrap_or_else(|_| now.unix_timestamp().to_string())
+    rfc3339(time::OffsetDateTime::now_utc())
 }
 
-/// Opens the storage a database URL names: `sqlite://PATH` (created if missing) or
-/// `sqlite::memory:`. Runs that backend's migrations.
+/// `t` without its sub-millisecond part.
+pub(crate) fn truncate_to_ms(t: time::OffsetDateTime) -> time::OffsetDateTime {
+    t.replace_nanosecond(t.millisecond() as u32 * 1_000_000)
+        .unwrap_or(t)
+}
+
+/// Opens the storage a database URL names: `sqlite://PATH` (created if missing),
+/// `sqlite::memory:`, or `postgres://USER[:PASSWORD]@HOST[:PORT]/DB` (also `postgresql://`).
+/// Runs that backend's migrations.
 pub async fn open(url: &str) -> Result<Arc<dyn Storage>, StorageError> {
     if url.starts_with("sqlite:") {
         return Ok(Arc::new(SqliteStorage::connect_url(url).await?));
+    }
+    if url.starts_with("postgres://") || url.starts_with("postgresql://") {
+        return Ok(Arc::new(PostgresStorage::connect_url(url).await?));
     }
     Err(StorageError::UnsupportedUrl { url: redact(url) })
 }
@@ -162,6 +311,36 @@ pub(crate) fn param(s: &str) -> Result<vguide_shared::Parameterization, StorageE
     }
 }
 
+/// The stored name of a clock.
+pub(crate) fn clock_name(c: ClockKind) -> &'static str {
+    match c {
+        ClockKind::Realtime => "realtime",
+        ClockKind::Manual => "manual",
+    }
+}
+
+/// A stored clock name.
+pub(crate) fn clock(s: &str) -> Result<ClockKind, StorageError> {
+    match s {
+        "realtime" => Ok(ClockKind::Realtime),
+        "manual" => Ok(ClockKind::Manual),
+        other => Err(StorageError::Corrupt(format!("clock {other}"))),
+    }
+}
+
+/// A stored mode name ([`Mode::as_str`]).
+pub(crate) fn mode(s: &str) -> Result<Mode, StorageError> {
+    [Mode::Free, Mode::Guided, Mode::GuidedTranslation, Mode::Soft]
+        .into_iter()
+        .find(|m| m.as_str() == s)
+        .ok_or_else(|| StorageError::Corrupt(format!("mode {s}")))
+}
+
+/// A stored guide version number.
+pub(crate) fn version_number(v: i64) -> Result<u32, StorageError> {
+    u32::try_from(v).map_err(|_| StorageError::Corrupt(format!("version {v}")))
+}
+
 /// The stored name of a recording kind.
 pub(crate) fn kind_name(k: RecordingKind) -> &'static str {
     match k {
@@ -180,5 +359,14 @@ mod tests {
             "postgres://u:***@h:5432/db"
         );
         assert_eq!(super::redact("sqlite://./x.db"), "sqlite://./x.db");
+    }
+
+    #[test]
+    fn token_hash_is_sha256_hex() {
+        // SHA-256("abc"), FIPS 180-2 appendix B.1.
+        assert_eq!(
+            super::token_sha256("abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
     }
 }

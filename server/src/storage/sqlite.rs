@@ -4,8 +4,8 @@
 //! timeout instead of failing a read-then-write upgrade with "database is locked".
 
 use super::{
-    Fut, NewVersion, RecordingRow, Storage, StorageError, json, kind_name, now_rfc3339, param,
-    parse, to_version,
+    Fut, NewVersion, RecordingRow, SessionRow, Storage, StorageError, clock, clock_name, json,
+    kind_name, mode, now_rfc3339, param, parse, to_version, version_number,
 };
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{Row, SqlitePool};
@@ -37,6 +37,31 @@ fn version_row(r: &sqlx::sqlite::SqliteRow) -> Result<GuideVersion, StorageError
         created_at: r.try_get("created_at")?,
         change: parse(r.try_get::<&str, _>("change")?)?,
         programming_time_s: r.try_get("programming_time_s")?,
+    })
+}
+
+const SESSION_COLUMNS: &str = "id, token_sha256, clock, robot, scenario, mode, guide_id, \
+    guide_version, follow_latest, q, owner, owner_url, lease_until_unix_ms, updated_at_unix_ms";
+
+fn session_row(r: &sqlx::sqlite::SqliteRow) -> Result<SessionRow, StorageError> {
+    Ok(SessionRow {
+        id: r.try_get("id")?,
+        token_sha256: r.try_get("token_sha256")?,
+        clock: clock(r.try_get::<&str, _>("clock")?)?,
+        robot: r.try_get("robot")?,
+        scenario: r.try_get("scenario")?,
+        mode: mode(r.try_get::<&str, _>("mode")?)?,
+        guide_id: r.try_get("guide_id")?,
+        guide_version: r
+            .try_get::<Option<i64>, _>("guide_version")?
+            .map(version_number)
+            .transpose()?,
+        follow_latest: r.try_get("follow_latest")?,
+        q: parse(r.try_get::<&str, _>("q")?)?,
+        owner: r.try_get("owner")?,
+        owner_url: r.try_get("owner_url")?,
+        lease_until_unix_ms: r.try_get("lease_until_unix_ms")?,
+        updated_at_unix_ms: r.try_get("updated_at_unix_ms")?,
     })
 }
 
@@ -72,10 +97,7 @@ impl SqliteStorage {
             .max_connections(max)
             .connect_with(opts)
             .await?;
-        sqlx::migrate!("./migrations/sqlite")
-            .run(&pool)
-            .await
-            .map_err(|e| StorageError::Database(e.into()))?;
+        sqlx::migrate!("./migrations/sqlite").run(&pool).await?;
         Ok(Self { pool })
     }
 
@@ -280,6 +302,74 @@ impl Storage for SqliteStorage {
                 .fetch_one(&self.pool)
                 .await?
                 .try_get("n")?)
+        })
+    }
+
+    fn upsert_session<'a>(&'a self, r: &'a SessionRow) -> Fut<'a, ()> {
+        Box::pin(async move {
+            r.validate()?;
+            sqlx::query(
+                "INSERT INTO sessions (id, token_sha256, clock, robot, scenario, mode, guide_id, \
+                 guide_version, follow_latest, q, owner, owner_url, lease_until_unix_ms, \
+                 updated_at_unix_ms) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) \
+                 ON CONFLICT (id) DO UPDATE SET token_sha256 = excluded.token_sha256, \
+                 clock = excluded.clock, robot = excluded.robot, scenario = excluded.scenario, \
+                 mode = excluded.mode, guide_id = excluded.guide_id, \
+                 guide_version = excluded.guide_version, follow_latest = excluded.follow_latest, \
+                 q = excluded.q, owner = excluded.owner, owner_url = excluded.owner_url, \
+                 lease_until_unix_ms = excluded.lease_until_unix_ms, \
+                 updated_at_unix_ms = excluded.updated_at_unix_ms",
+            )
+            .bind(&r.id)
+            .bind(&r.token_sha256)
+            .bind(clock_name(r.clock))
+            .bind(&r.robot)
+            .bind(&r.scenario)
+            .bind(r.mode.as_str())
+            .bind(r.guide_id)
+            .bind(r.guide_version.map(i64::from))
+            .bind(r.follow_latest)
+            .bind(json(&r.q)?)
+            .bind(&r.owner)
+            .bind(&r.owner_url)
+            .bind(r.lease_until_unix_ms)
+            .bind(r.updated_at_unix_ms)
+            .execute(&self.pool)
+            .await?;
+            Ok(())
+        })
+    }
+
+    fn session<'a>(&'a self, id: &'a str) -> Fut<'a, Option<SessionRow>> {
+        Box::pin(async move {
+            let q = format!("SELECT {SESSION_COLUMNS} FROM sessions WHERE id = ?");
+            let row = sqlx::query(&q).bind(id).fetch_optional(&self.pool).await?;
+            row.as_ref().map(session_row).transpose()
+        })
+    }
+
+    fn list_sessions(&self) -> Fut<'_, Vec<SessionRow>> {
+        Box::pin(async move {
+            let q = format!("SELECT {SESSION_COLUMNS} FROM sessions ORDER BY id");
+            let rows = sqlx::query(&q).fetch_all(&self.pool).await?;
+            rows.iter().map(session_row).collect()
+        })
+    }
+
+    fn delete_session<'a>(&'a self, id: &'a str) -> Fut<'a, bool> {
+        Box::pin(async move {
+            let r = sqlx::query("DELETE FROM sessions WHERE id = ?")
+                .bind(id)
+                .execute(&self.pool)
+                .await?;
+            Ok(r.rows_affected() > 0)
+        })
+    }
+
+    fn ping(&self) -> Fut<'_, ()> {
+        Box::pin(async move {
+            sqlx::query("SELECT 1").execute(&self.pool).await?;
+            Ok(())
         })
     }
 

@@ -1,0 +1,23 @@
+-- Session summaries (docs/architecture.md §9): enough to restart a session after a restart or
+-- on another instance, and which instance runs it. No foreign key to guides: a summary may
+-- outlive its guide (the session restarts without it).
+CREATE TABLE sessions (
+    id                  TEXT    PRIMARY KEY,
+    -- SHA-256 of the operator token, lowercase hex; never the token
+    token_sha256        TEXT    NOT NULL CHECK (length(token_sha256) = 64),
+    clock               TEXT    NOT NULL CHECK (clock IN ('realtime', 'manual')),
+    robot               TEXT    NOT NULL DEFAULT 'ur5e',
+    scenario            TEXT,
+    mode                TEXT    NOT NULL CHECK (mode IN ('free', 'guided', 'guided_translation', 'soft')),
+    guide_id            INTEGER,
+    guide_version       INTEGER CHECK (guide_version >= 1),
+    follow_latest       INTEGER NOT NULL CHECK (follow_latest IN (0, 1)),
+    -- JSON array of joint positions (rad; m for prismatic joints)
+    q                   TEXT    NOT NULL,
+    -- the instance that runs the session's loop, its public base URL, the end of its lease
+    owner               TEXT,
+    owner_url           TEXT,
+    lease_until_unix_ms INTEGER,
+    updated_at_unix_ms  INTEGER NOT NULL
+);
+CREATE INDEX sessions_by_owner ON sessions(owner);
