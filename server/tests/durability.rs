@@ -24,7 +24,12 @@ fn free_port() -> u16 {
 /// Starts the server with `--database-url url`.
 fn start(url: &str, port: u16) -> Child {
     let child = Command::new(env!("CARGO_BIN_EXE_vguide-server"))
-        .args(["--bind", &format!("127.0.0.1:{port}"), "--database-url", url])
+        .args([
+            "--bind",
+            &format!("127.0.0.1:{port}"),
+            "--database-url",
+            url,
+        ])
         .args(["--max-sessions", "4", "--rt-workers", "1", "--log", "warn"])
         .stdout(Stdio::null())
         .stderr(Stdio::inherit())

@@ -246,13 +246,34 @@ impl PgCluster {
     /// Runs one SQL statement with `psql` on database `db`; returns its unaligned output.
     pub fn psql(&self, db: &str, sql: &str) -> Result<String> {
         let out = Command::new(self.bin.join("psql"))
-            .args(["-X", "-q", "-A", "-t", "-v", "ON_ERROR_STOP=1", "-h", "127.0.0.1"])
-            .args(["-p", &self.port.to_string(), "-U", "postgres", "-d", db, "-c", sql])
+            .args([
+                "-X",
+                "-q",
+                "-A",
+                "-t",
+                "-v",
+                "ON_ERROR_STOP=1",
+                "-h",
+                "127.0.0.1",
+            ])
+            .args([
+                "-p",
+                &self.port.to_string(),
+                "-U",
+                "postgres",
+                "-d",
+                db,
+                "-c",
+                sql,
+            ])
             .current_dir(Path::new("/"))
             .output()
             .context("running psql")?;
         if !out.status.success() {
-            bail!("psql `{sql}`: {}", String::from_utf8_lossy(&out.stderr).trim());
+            bail!(
+                "psql `{sql}`: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
         }
         Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
     }
@@ -277,12 +298,7 @@ impl PgCluster {
 impl Drop for PgCluster {
     fn drop(&mut self) {
         // Closing stdin makes the supervisor stop Postgres and delete the dir.
-        drop(
-            self.link
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .take(),
-        );
+        drop(self.link.lock().unwrap_or_else(|p| p.into_inner()).take());
         let _ = self.supervisor.wait();
     }
 }

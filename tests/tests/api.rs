@@ -846,7 +846,10 @@ async fn concurrent_writers_on_two_servers(backend: Backend) -> anyhow::Result<(
             }
             versions.sort();
             let won = if base.is_some() { 1 } else { writers };
-            assert_eq!(versions, (latest + 1..=latest + won as u64).collect::<Vec<_>>());
+            assert_eq!(
+                versions,
+                (latest + 1..=latest + won as u64).collect::<Vec<_>>()
+            );
             assert_eq!(conflicts, writers - won);
             latest += won as u64;
         }
@@ -864,9 +867,8 @@ async fn concurrent_writers_on_two_servers(backend: Backend) -> anyhow::Result<(
 /// error), the session's loop keeps running; Postgres back: writes work again.
 #[tokio::test]
 async fn postgres_outage_is_503_and_recovers() -> anyhow::Result<()> {
-    let cluster = Arc::new(
-        tokio::task::spawn_blocking(|| pg::PgCluster::start(pg::TEST_SETTINGS)).await??,
-    );
+    let cluster =
+        Arc::new(tokio::task::spawn_blocking(|| pg::PgCluster::start(pg::TEST_SETTINGS)).await??);
     let (mut cfg, _dir) = test_config(Backend::Sqlite).await?;
     cfg.database_url = Some(cluster.create_database()?);
     let srv = TestServer::spawn_with(cfg).await?;
@@ -883,7 +885,11 @@ async fn postgres_outage_is_503_and_recovers() -> anyhow::Result<()> {
     let r = api.post("/api/v1/guides", None, &create).await?;
     assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", r.json);
     assert_eq!(r.code(), "store_unavailable");
-    assert!(r.json["error"]["message"].as_str().is_some_and(|m| !m.is_empty()));
+    assert!(
+        r.json["error"]["message"]
+            .as_str()
+            .is_some_and(|m| !m.is_empty())
+    );
     let edit = format!("/api/v1/guides/{id}/key_points/1");
     let r = api.put(&edit, None, &kp(0.45, 0.115, 0.3)).await?;
     assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", r.json);
@@ -899,7 +905,15 @@ async fn postgres_outage_is_503_and_recovers() -> anyhow::Result<()> {
     let r = api.put(&edit, None, &kp(0.45, 0.115, 0.3)).await?;
     assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
     assert_eq!(s.attach(id, None).await?["guide"]["version"], 2);
-    assert_eq!(api.get("/api/v1/guides").await?.json.as_array().unwrap().len(), 2);
+    assert_eq!(
+        api.get("/api/v1/guides")
+            .await?
+            .json
+            .as_array()
+            .unwrap()
+            .len(),
+        2
+    );
     srv.stop().await?;
     Ok(())
 }

@@ -2,6 +2,7 @@
 //! concurrent appenders (8 and 32, on one pool and on two, as two instances would be), session
 //! summaries, and — on Postgres — the store going down and coming back (`Unavailable`).
 
+use std::f64::consts::FRAC_PI_2;
 use std::sync::Arc;
 use vguide_server::storage::{
     self, NewVersion, SessionRow, Storage, StorageError, now_unix_ms, token_sha256,
@@ -56,7 +57,9 @@ async fn race(stores: &[Arc<dyn Storage>], id: i64, writers: usize) -> anyhow::R
     for w in 0..writers {
         let store = stores[w % stores.len()].clone();
         tasks.push(tokio::spawn(async move {
-            store.append_version(id, base, version(1e-4 * w as f64)).await
+            store
+                .append_version(id, base, version(1e-4 * w as f64))
+                .await
         }));
     }
     let mut won = 0;
@@ -189,7 +192,7 @@ fn row(id: &str) -> SessionRow {
         guide_id: None,
         guide_version: None,
         follow_latest: false,
-        q: vec![0.0, -1.5707963267948966, 1.5707963267948966, -1.5707963267948966, -1.5707963267948966, 0.0],
+        q: vec![0.0, -FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, 0.0],
         owner: None,
         owner_url: None,
         lease_until_unix_ms: None,

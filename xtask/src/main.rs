@@ -132,7 +132,10 @@ fn running_as_root() -> bool {
 /// `apt-get install` of Debian packages (as root), for what `why` needs.
 fn apt_install(packages: &[&str], why: &str) -> Result<()> {
     if !running_as_root() {
-        bail!("{why}: run `sudo apt-get install -y {}`", packages.join(" "));
+        bail!(
+            "{why}: run `sudo apt-get install -y {}`",
+            packages.join(" ")
+        );
     }
     run(Command::new("apt-get").arg("update"))?;
     run(Command::new("apt-get")

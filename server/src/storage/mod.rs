@@ -330,10 +330,15 @@ pub(crate) fn clock(s: &str) -> Result<ClockKind, StorageError> {
 
 /// A stored mode name ([`Mode::as_str`]).
 pub(crate) fn mode(s: &str) -> Result<Mode, StorageError> {
-    [Mode::Free, Mode::Guided, Mode::GuidedTranslation, Mode::Soft]
-        .into_iter()
-        .find(|m| m.as_str() == s)
-        .ok_or_else(|| StorageError::Corrupt(format!("mode {s}")))
+    [
+        Mode::Free,
+        Mode::Guided,
+        Mode::GuidedTranslation,
+        Mode::Soft,
+    ]
+    .into_iter()
+    .find(|m| m.as_str() == s)
+    .ok_or_else(|| StorageError::Corrupt(format!("mode {s}")))
 }
 
 /// A stored guide version number.

@@ -157,12 +157,13 @@ impl Storage for PostgresStorage {
     fn create_guide<'a>(&'a self, name: &'a str, v: NewVersion) -> Fut<'a, GuideVersion> {
         call(async move {
             let mut tx = self.pool.begin().await?;
-            let id: i64 =
-                sqlx::query_scalar("INSERT INTO guides (name, created_at) VALUES ($1, $2) RETURNING id")
-                    .bind(name)
-                    .bind(truncate_to_ms(OffsetDateTime::now_utc()))
-                    .fetch_one(&mut *tx)
-                    .await?;
+            let id: i64 = sqlx::query_scalar(
+                "INSERT INTO guides (name, created_at) VALUES ($1, $2) RETURNING id",
+            )
+            .bind(name)
+            .bind(truncate_to_ms(OffsetDateTime::now_utc()))
+            .fetch_one(&mut *tx)
+            .await?;
             let created_at = Self::insert_version(&mut tx, id, 1, &v).await?;
             tx.commit().await?;
             Ok(to_version(id, name.to_string(), 1, created_at, v))
