@@ -49,6 +49,14 @@ pub struct Config {
         value_delimiter = ','
     )]
     pub allowed_origins: Vec<String>,
+    /// Public base URL of this server, as clients and other instances reach it (stored with
+    /// the sessions it runs; default `http://` + the bound address).
+    #[arg(long, env = "VGUIDE_ADVERTISE_URL")]
+    pub advertise_url: Option<String>,
+    /// This server's id in the store: whose sessions are whose (default: the advertised URL,
+    /// so a server restarted at the same address takes its sessions back at once).
+    #[arg(long, env = "VGUIDE_INSTANCE_ID")]
+    pub instance_id: Option<String>,
     /// Log filter (`RUST_LOG` syntax), e.g. `info,vguide_server=debug`.
     #[arg(long, env = "VGUIDE_LOG", default_value = "info")]
     pub log: String,
@@ -60,6 +68,20 @@ impl Config {
         self.database_url
             .clone()
             .unwrap_or_else(|| format!("sqlite://{}", self.db.display()))
+    }
+
+    /// This server as the store knows it, once it listens on `bound`.
+    pub fn instance(&self, bound: SocketAddr) -> crate::session::Instance {
+        let url = self
+            .advertise_url
+            .clone()
+            .unwrap_or_else(|| format!("http://{bound}"))
+            .trim_end_matches('/')
+            .to_string();
+        crate::session::Instance {
+            id: self.instance_id.clone().unwrap_or_else(|| url.clone()),
+            url,
+        }
     }
 
     /// A configuration for tests: ephemeral port, in-memory-like defaults.
@@ -75,6 +97,8 @@ impl Config {
             max_body_bytes: 2 * 1024 * 1024,
             ws_max_messages_per_s: 200,
             allowed_origins: Vec::new(),
+            advertise_url: None,
+            instance_id: None,
             log: "warn".into(),
         }
     }

@@ -42,7 +42,17 @@ pub async fn serve(
     let storage = storage::open(&url)
         .await
         .with_context(|| format!("opening the database {}", storage::redact(&url)))?;
-    let state = AppInner::new(config, storage.clone()).context("starting the real-time workers")?;
+    let instance = config.instance(listener.local_addr().context("the bound address")?);
+    let state = AppInner::new(config, storage.clone(), instance)
+        .context("starting the real-time workers")?;
+    // Sessions from before a restart come back before the first request is answered.
+    match state.persistence.restore_free().await {
+        Ok(report) => state.persistence.log_report(&report),
+        Err(e) => {
+            tracing::error!(error = %e, "cannot read the stored sessions; starting without them")
+        }
+    }
+    let summaries = tokio::spawn(state.persistence.clone().run());
     let router = app(state.clone());
     // No TCP_NODELAY, on purpose: measured with the server soak (32 sessions, 200 WS viewers
     // on loopback), it cut the frame latency p99 from 27 ms to 3–5 ms but raised the missed
@@ -53,6 +63,10 @@ pub async fn serve(
         .with_graceful_shutdown(shutdown)
         .await
         .context("serving HTTP")?;
+    summaries.abort();
+    if let Err(e) = state.persistence.release_all().await {
+        tracing::error!(error = %e, "cannot store the final session summaries");
+    }
     state.sessions.shutdown();
     storage.close().await.context("closing the database")?;
     tracing::info!("stopped");

@@ -244,6 +244,7 @@ pub fn home_arc_guide(model: &RobotModel) -> vguide_shared::GuideSpec {
 }
 
 /// The built-in scenarios.
+#[derive(Clone)]
 pub struct Scenarios {
     all: Vec<std::sync::Arc<ScenarioDef>>,
 }

@@ -48,9 +48,15 @@ fn start(url: &str, port: u16) -> Child {
 
 /// A minimal HTTP/1.1 request; returns (status, body).
 fn http(port: u16, method: &str, path: &str, body: &str) -> (u16, String) {
+    http_as(port, method, path, body, None)
+}
+
+/// [`http`] with `Authorization: Bearer <token>`.
+fn http_as(port: u16, method: &str, path: &str, body: &str, token: Option<&str>) -> (u16, String) {
     let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    let auth = token.map_or(String::new(), |t| format!("Authorization: Bearer {t}\r\n"));
     let req = format!(
-        "{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        "{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n{auth}Content-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
         body.len()
     );
     s.write_all(req.as_bytes()).unwrap();
@@ -103,11 +109,51 @@ fn kill_9_and_restart(url: &str) {
     }
     let (status, _) = http(port, "PUT", "/api/v1/guides/1/key_points/1", &kp(0.55));
     assert_eq!(status, 201);
+    let (status, session) = http(
+        port,
+        "POST",
+        "/api/v1/sessions",
+        r#"{"clock":"realtime","guide_id":1,"mode":"guided"}"#,
+    );
+    assert_eq!(status, 201, "{session}");
+    let field = |name: &str| {
+        let at = session.find(&format!(r#""{name}":""#)).unwrap() + name.len() + 4;
+        session[at..].split('"').next().unwrap().to_string()
+    };
+    let (id, token) = (field("id"), field("operator_token"));
     // SIGKILL right after the acknowledgement: no graceful shutdown, no checkpoint.
     server.kill().unwrap();
     server.wait().unwrap();
+    // Restarted at another address, i.e. as another instance: the session is taken over once
+    // the dead instance's lease (5 s) has run out.
     let port = free_port();
     let mut server = start(url, port);
+    let t0 = Instant::now();
+    let restored = loop {
+        let (status, body) = http(port, "GET", &format!("/api/v1/sessions/{id}"), "");
+        if status == 200 {
+            break body;
+        }
+        assert_eq!(status, 404, "{body}");
+        assert!(
+            t0.elapsed() < Duration::from_secs(15),
+            "session {id} not restored"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(restored.contains(r#""mode":"guided""#), "{restored}");
+    assert!(
+        restored.contains(r#""guide":{"id":1,"version":2}"#),
+        "{restored}"
+    );
+    let (status, body) = http_as(
+        port,
+        "PUT",
+        &format!("/api/v1/sessions/{id}/mode"),
+        r#"{"mode":"free"}"#,
+        Some(&token),
+    );
+    assert_eq!(status, 200, "the operator token survives: {body}");
     let (status, list) = http(port, "GET", "/api/v1/guides", "");
     assert_eq!(status, 200);
     for i in 0..5 {

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use vguide_server::storage::{
     self, NewVersion, SessionRow, Storage, StorageError, now_unix_ms, token_sha256,
 };
-use vguide_shared::protocol::{Change, ClockKind, Mode};
+use vguide_shared::protocol::{Change, ClockKind, Gains, Mode};
 use vguide_shared::{GuideSpec, KeyPoint, Parameterization};
 use vguide_tests::{Backend, backend_tests, fresh_database, pg};
 
@@ -193,6 +193,7 @@ fn row(id: &str) -> SessionRow {
         guide_version: None,
         follow_latest: false,
         q: vec![0.0, -FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, 0.0],
+        gains: None,
         owner: None,
         owner_url: None,
         lease_until_unix_ms: None,
@@ -215,6 +216,11 @@ async fn session_summaries(backend: Backend) -> anyhow::Result<()> {
         guide_version: Some(3),
         follow_latest: true,
         q: vec![0.1, -0.2, 0.3, -1e-300, 2.5, 1.0 / 3.0, -0.7],
+        gains: Some(Gains {
+            vm_damping: 7.25,
+            max_force_n: 0.1 + 0.2,
+            ..Gains::default()
+        }),
         owner: Some("instance-1".into()),
         owner_url: Some("http://127.0.0.1:8081".into()),
         lease_until_unix_ms: Some(now_unix_ms() + 5000),
@@ -277,6 +283,38 @@ async fn session_summaries(backend: Backend) -> anyhow::Result<()> {
     assert!(store.delete_session("a").await?);
     assert!(!store.delete_session("a").await?);
     assert_eq!(store.list_sessions().await?, vec![b.clone()]);
+    // Claims: the owner renews; another instance cannot take a live lease, can take an
+    // expired one, and then the first cannot renew.
+    let t = now_unix_ms();
+    let mut mine = SessionRow {
+        owner: Some("A".into()),
+        lease_until_unix_ms: Some(t + 5000),
+        updated_at_unix_ms: t,
+        ..row("d")
+    };
+    assert!(store.claim_session(&mine).await?, "a new summary is free");
+    mine.q[0] = 0.5;
+    assert!(store.claim_session(&mine).await?, "the owner renews");
+    let mut theirs = SessionRow {
+        owner: Some("B".into()),
+        lease_until_unix_ms: Some(t + 9000),
+        updated_at_unix_ms: t + 4000,
+        ..row("d")
+    };
+    assert!(
+        !store.claim_session(&theirs).await?,
+        "a live lease is not free"
+    );
+    assert_eq!(store.session("d").await?, Some(mine.clone()));
+    theirs.updated_at_unix_ms = t + 5001;
+    assert!(
+        store.claim_session(&theirs).await?,
+        "an expired lease is free"
+    );
+    mine.updated_at_unix_ms = t + 5002;
+    assert!(!store.claim_session(&mine).await?, "the old owner lost it");
+    assert_eq!(store.session("d").await?, Some(theirs));
+    assert!(store.delete_session("d").await?);
     store.ping().await?;
     store.close().await?;
     // Summaries survive a reopen.

@@ -14,6 +14,8 @@ CREATE TABLE sessions (
     follow_latest       BOOLEAN          NOT NULL,
     -- joint positions (rad; m for prismatic joints)
     q                   DOUBLE PRECISION[] NOT NULL,
+    -- controller gains, JSON (protocol::Gains); NULL: the defaults
+    gains               TEXT,
     -- the instance that runs the session's loop, its public base URL, the end of its lease
     owner               TEXT,
     owner_url           TEXT,

@@ -14,6 +14,8 @@ CREATE TABLE sessions (
     follow_latest       INTEGER NOT NULL CHECK (follow_latest IN (0, 1)),
     -- JSON array of joint positions (rad; m for prismatic joints)
     q                   TEXT    NOT NULL,
+    -- controller gains, JSON (protocol::Gains); NULL: the defaults
+    gains               TEXT,
     -- the instance that runs the session's loop, its public base URL, the end of its lease
     owner               TEXT,
     owner_url           TEXT,

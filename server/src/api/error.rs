@@ -156,6 +156,7 @@ impl From<SessionError> for ApiError {
                 message,
             ),
             SessionError::NotManual => ApiError::conflict("not_manual", message),
+            SessionError::AlreadyRunning { .. } => ApiError::conflict("session_exists", message),
             SessionError::InvalidInput { field, reason } => ApiError::field(field, reason),
             SessionError::TooManySessions { .. } => {
                 ApiError::new(StatusCode::TOO_MANY_REQUESTS, "too_many_sessions", message)

@@ -136,11 +136,20 @@ pub async fn scenario(
         .ok_or_else(|| ApiError::not_found(format!("scenario `{name}` not found")))
 }
 
-/// Liveness: `ok` with the session count and uptime.
+/// Liveness: `ok` with the session count, uptime, this instance and whether the store answers
+/// (`store`: `ok` or `unreachable`; the loops run either way, so this stays 200).
 #[utoipa::path(get, path = "/healthz", tag = "meta", responses((status = 200, description = "The server is up")))]
 pub async fn healthz(State(state): State<AppState>) -> Json<serde_json::Value> {
+    let ping = tokio::time::timeout(std::time::Duration::from_secs(2), state.storage.ping()).await;
+    let store = match ping {
+        Ok(Ok(())) => "ok",
+        Ok(Err(_)) | Err(_) => "unreachable",
+    };
+    let instance = state.persistence.instance();
     Json(serde_json::json!({
         "status": "ok",
+        "store": store,
+        "instance": { "id": instance.id, "url": instance.url },
         "sessions": state.sessions.len(),
         "uptime_s": state.started.elapsed().as_secs_f64(),
         "rt_workers": state.sessions.worker_loads(),

@@ -19,7 +19,7 @@ use crate::guides::Guides;
 use crate::metrics::Metrics;
 use crate::robot::{RobotModel, Shape};
 use crate::scenario::Scenarios;
-use crate::session::SessionManager;
+use crate::session::{Instance, Persistence, SessionManager};
 use crate::storage::Storage;
 use crate::teaching::Teaching;
 use axum::Router;
@@ -38,6 +38,8 @@ pub struct AppInner {
     pub storage: Arc<dyn Storage>,
     pub sessions: Arc<SessionManager>,
     pub guides: Arc<Guides>,
+    /// The session summaries in the store (restart and takeover).
+    pub persistence: Arc<Persistence>,
     pub teaching: Teaching,
     pub robot: Arc<RobotModel>,
     pub robot_description: RobotDescription,
@@ -51,7 +53,11 @@ pub type AppState = Arc<AppInner>;
 
 impl AppInner {
     /// Builds the state: default robot, scenarios, real-time workers, the domain services.
-    pub fn new(config: Config, storage: Arc<dyn Storage>) -> std::io::Result<AppState> {
+    pub fn new(
+        config: Config,
+        storage: Arc<dyn Storage>,
+        instance: Instance,
+    ) -> std::io::Result<AppState> {
         let robot = Arc::new(RobotModel::ur5e());
         let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
         let workers = config.rt_workers.unwrap_or(cores);
@@ -65,9 +71,18 @@ impl AppInner {
             sessions.clone(),
             Compute::new(cores),
         ));
+        let scenarios = Scenarios::builtin(&robot);
+        let persistence = Arc::new(Persistence::new(
+            storage.clone(),
+            sessions.clone(),
+            guides.clone(),
+            scenarios.clone(),
+            instance,
+        ));
         Ok(Arc::new(Self {
             robot_description: describe_robot(&robot),
-            scenarios: Scenarios::builtin(&robot),
+            scenarios,
+            persistence,
             teaching: Teaching::new(guides.clone(), storage.clone()),
             guides,
             robot,

@@ -8,7 +8,7 @@ use super::error::{ApiError, ErrorBody};
 use super::extract::{ApiJson, ApiPath, Operator, OptionalJson};
 use crate::control::OperatorAction;
 use crate::rt::Command;
-use crate::session::{NewSession, check_configuration, operator_action};
+use crate::session::{Identity, NewSession, check_configuration, operator_action};
 use axum::Json;
 use axum::Router;
 use axum::extract::State;
@@ -59,11 +59,14 @@ pub async fn create_session(
         Some(id) => Some(state.guides.load_named("guide_id", id, req.version).await?),
         None => None,
     };
+    let (identity, operator_token) = Identity::fresh();
     let s = state.sessions.create(NewSession {
         clock: req.clock.unwrap_or_default(),
         gains,
         mode: req.mode.unwrap_or_default(),
         scenario,
+        identity,
+        initial_q: None,
     })?;
     if let Some(g) = guide {
         let mut teach = s.teach.lock().await;
@@ -75,9 +78,15 @@ pub async fn create_session(
     }
     // The initial commands (mode, guide) take effect, so the first state shows them.
     s.settle().await?;
+    // The summary is stored before the creator learns the id: a session that was announced
+    // survives a restart. A store that cannot take it fails the creation (nothing half-made).
+    if let Err(e) = state.persistence.save(&s).await {
+        state.sessions.remove(&s.id);
+        return Err(e.into());
+    }
     let body = SessionCreated {
         id: s.id.clone(),
-        operator_token: s.operator_token().to_string(),
+        operator_token,
         state: s.state(&s.snapshot()),
     };
     let loc = format!("/api/v1/sessions/{}", s.id);
@@ -118,11 +127,17 @@ pub async fn get_session(
 #[utoipa::path(delete, path = "/api/v1/sessions/{id}", tag = "sessions", params(("id" = String, Path)),
     security(("operator_token" = [])),
     responses((status = 204), (status = 401, body = ErrorBody), (status = 403, body = ErrorBody),
-              (status = 404, body = ErrorBody)))]
-pub async fn delete_session(State(state): State<AppState>, Operator(s): Operator) -> StatusCode {
-    state.sessions.remove(&s.id);
+              (status = 404, body = ErrorBody),
+              (status = 503, body = ErrorBody, description = "The store is unreachable; nothing was deleted")))]
+pub async fn delete_session(
+    State(state): State<AppState>,
+    Operator(s): Operator,
+) -> Result<StatusCode, ApiError> {
+    // The stored summary goes first: a session deleted while the store is down is not
+    // deleted (503) rather than resurrected by the next restart.
+    state.persistence.delete(&s.id).await?;
     tracing::info!(session = %s.id, "session deleted");
-    StatusCode::NO_CONTENT
+    Ok(StatusCode::NO_CONTENT)
 }
 
 /// Run `ticks` control periods of 1 ms (manual clock only).
@@ -211,7 +226,8 @@ pub async fn set_gains(
     ApiJson(gains): ApiJson<Gains>,
 ) -> Result<Json<SessionState>, ApiError> {
     gains.validate().map_err(|(f, m)| ApiError::field(f, m))?;
-    command(&s, Command::SetGains(gains)).await
+    s.set_gains(gains).await?;
+    Ok(Json(s.current_state().await))
 }
 
 /// Put the arm at rest in a configuration (default: the session's start pose).

@@ -22,6 +22,9 @@ pub enum SessionError {
     /// Every real-time worker is full.
     #[error("no real-time worker has room")]
     RuntimeFull,
+    /// A session with this id already runs here (a restore raced another).
+    #[error("session {id} already runs on this server")]
+    AlreadyRunning { id: String },
     /// The blocking task that stepped a manual session failed.
     #[error("stepping the session failed: {0}")]
     StepFailed(String),

@@ -1,9 +1,8 @@
 //! The server's sessions: creation (a real-time core on a worker, or a manual worker of its
 //! own), lookup, removal.
 
-use super::{Session, SessionError, Teach, Views};
-use crate::auth::random_hex;
-use crate::robot::{RobotModel, UR5E_HOME_Q};
+use super::{Identity, Session, SessionError, Teach, Views};
+use crate::robot::{DOF, RobotModel, UR5E_HOME_Q};
 use crate::rt::{Command, ManualClock, Runtime, SessionCore, SessionShared, Worker};
 use crate::scenario::ScenarioDef;
 use std::collections::HashMap;
@@ -26,6 +25,11 @@ pub struct NewSession {
     pub gains: Gains,
     pub mode: Mode,
     pub scenario: Option<Arc<ScenarioDef>>,
+    /// Id and token hash ([`Identity::fresh`] for a new session, the stored pair on restore).
+    pub identity: Identity,
+    /// Where the arm starts, if not at the scenario's (or the robot's) start configuration:
+    /// a restored session resumes where it was. Resets still go to the start configuration.
+    pub initial_q: Option<[f64; DOF]>,
 }
 
 impl SessionManager {
@@ -79,6 +83,11 @@ impl SessionManager {
     /// Creates a session at rest in its start configuration.
     pub fn create(&self, new: NewSession) -> Result<Arc<Session>, SessionError> {
         let mut map = self.sessions.write().unwrap_or_else(|p| p.into_inner());
+        if map.contains_key(&new.identity.id) {
+            return Err(SessionError::AlreadyRunning {
+                id: new.identity.id,
+            });
+        }
         if map.len() >= self.max_sessions {
             return Err(SessionError::TooManySessions {
                 max: self.max_sessions,
@@ -89,7 +98,7 @@ impl SessionManager {
         let core = Box::new(SessionCore::new(
             self.robot.clone(),
             new.gains,
-            start_q,
+            new.initial_q.unwrap_or(start_q),
             shared.clone(),
         ));
         shared
@@ -110,13 +119,16 @@ impl SessionManager {
         };
         let (events, _) = broadcast::channel(256);
         let session = Arc::new(Session {
-            id: random_hex(16),
-            token: random_hex(32),
+            id: new.identity.id,
+            token_sha256: new.identity.token_sha256,
             clock: new.clock,
             shared,
             manual,
             teach: tokio::sync::Mutex::new(Teach::default()),
-            views: Mutex::new(Views::default()),
+            views: Mutex::new(Views {
+                gains: new.gains,
+                ..Views::default()
+            }),
             revision: AtomicU64::new(0),
             frame_cache: Mutex::new(None),
             events,

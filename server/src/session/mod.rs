@@ -5,6 +5,7 @@
 mod error;
 mod manager;
 mod operator;
+mod persist;
 mod recording;
 
 pub use error::SessionError;
@@ -12,6 +13,7 @@ pub use manager::{NewSession, SessionManager};
 pub use operator::{
     MAX_HAND_POSITION_M, MAX_OPERATOR_WRENCH, check_configuration, operator_action,
 };
+pub use persist::{Instance, LEASE_MS, Persistence, RestoreError, RestoreReport};
 pub use recording::Recording;
 
 use crate::auth::{AuthError, tokens_equal};
@@ -24,7 +26,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use tokio::sync::broadcast;
 use vguide_shared::protocol::{
-    ClockKind, GuideMetrics, GuideRef, GuideVersion, Mode, OperatorState, RecordingState,
+    ClockKind, Gains, GuideMetrics, GuideRef, GuideVersion, Mode, OperatorState, RecordingState,
     ServerMessage, SessionState, VmState,
 };
 use vguide_shared::{KeyPoint, quat};
@@ -75,7 +77,9 @@ impl Teach {
 /// One session.
 pub struct Session {
     pub id: String,
-    token: String,
+    /// SHA-256 of the operator token, lowercase hex: all the server keeps of it, in memory and
+    /// in the store (so a restored session accepts the same token).
+    token_sha256: String,
     pub clock: ClockKind,
     pub shared: Arc<SessionShared>,
     manual: Option<Arc<Mutex<Worker<ManualClock>>>>,
@@ -93,6 +97,29 @@ pub struct Session {
 struct Views {
     recording: Option<RecordingState>,
     metrics: Option<GuideMetrics>,
+    /// Mirrors of what the persisted summary needs without waiting for `teach` or the core.
+    follow_latest: bool,
+    gains: Gains,
+}
+
+/// Who a session is: its id and the hash of its operator token ([`Identity::fresh`] makes a
+/// new one and hands out the token once; a restored session keeps the stored pair).
+#[derive(Clone, Debug)]
+pub struct Identity {
+    pub id: String,
+    pub token_sha256: String,
+}
+
+impl Identity {
+    /// A new random id and operator token; the token is returned once, never stored.
+    pub fn fresh() -> (Self, String) {
+        let token = crate::auth::random_hex(32);
+        let me = Self {
+            id: crate::auth::random_hex(16),
+            token_sha256: crate::storage::token_sha256(&token),
+        };
+        (me, token)
+    }
 }
 
 /// What a token allows on a session's WebSocket.
@@ -107,7 +134,7 @@ impl Session {
     pub fn authorize(&self, bearer: Option<&str>) -> Result<(), AuthError> {
         match bearer {
             None => Err(AuthError::MissingOperatorToken),
-            Some(t) if tokens_equal(t, &self.token) => Ok(()),
+            Some(t) if self.token_matches(t) => Ok(()),
             Some(_) => Err(AuthError::WrongOperatorToken),
         }
     }
@@ -115,14 +142,33 @@ impl Session {
     /// Access level of a token (for WebSockets, where observers are allowed).
     pub fn access(&self, token: Option<&str>) -> Access {
         match token {
-            Some(t) if tokens_equal(t, &self.token) => Access::Operator,
+            Some(t) if self.token_matches(t) => Access::Operator,
             _ => Access::Observer,
         }
     }
 
-    /// The operator token (only the creator learns it).
-    pub fn operator_token(&self) -> &str {
-        &self.token
+    /// Constant-time comparison of the token's hash with the session's.
+    fn token_matches(&self, token: &str) -> bool {
+        tokens_equal(&crate::storage::token_sha256(token), &self.token_sha256)
+    }
+
+    /// SHA-256 of the operator token (what the persisted summary keeps).
+    pub fn token_sha256(&self) -> &str {
+        &self.token_sha256
+    }
+
+    /// Changes the controller gains (validated by the caller) and remembers them for the
+    /// persisted summary.
+    pub async fn set_gains(&self, gains: Gains) -> Result<(), SessionError> {
+        self.command(Command::SetGains(gains)).await?;
+        self.views.lock().unwrap_or_else(|p| p.into_inner()).gains = gains;
+        Ok(())
+    }
+
+    /// The gains in effect and whether the session follows its guide's new versions.
+    pub fn gains_and_follow(&self) -> (Gains, bool) {
+        let v = self.views.lock().unwrap_or_else(|p| p.into_inner());
+        (v.gains, v.follow_latest)
     }
 
     /// Queues a command for the real-time core.
@@ -229,6 +275,10 @@ impl Session {
     ) -> Result<(), SessionError> {
         self.send(Command::SetGuide(guide.as_ref().map(|g| g.active.clone())))?;
         teach.follow_latest = follow && guide.is_some();
+        self.views
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .follow_latest = teach.follow_latest;
         let _ = self.events.send(ServerMessage::GuideChanged {
             guide: guide.as_ref().map(|g| (*g.version).clone()),
         });

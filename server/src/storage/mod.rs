@@ -123,6 +123,8 @@ pub struct SessionRow {
     pub follow_latest: bool,
     /// Arm configuration: joint positions (rad; m for prismatic joints).
     pub q: Vec<f64>,
+    /// Controller gains in effect (`None`: the defaults).
+    pub gains: Option<vguide_shared::protocol::Gains>,
     /// Id of the instance that runs the session's loop.
     pub owner: Option<String>,
     /// Public base URL of that instance.
@@ -208,6 +210,11 @@ pub trait Storage: Send + Sync {
     fn count_recordings(&self) -> Fut<'_, i64>;
     /// Inserts or replaces the summary of session `row.id` ([`SessionRow::validate`] first).
     fn upsert_session<'a>(&'a self, row: &'a SessionRow) -> Fut<'a, ()>;
+    /// Writes the summary only if the stored one is free to take: none yet, no owner, the
+    /// same owner (a lease renewal), or a lease that ended before `row.updated_at_unix_ms`
+    /// (taking over a dead instance's session). Atomic: of two instances claiming one
+    /// expired session, one wins. Whether the row was written.
+    fn claim_session<'a>(&'a self, row: &'a SessionRow) -> Fut<'a, bool>;
     /// One session summary.
     fn session<'a>(&'a self, id: &'a str) -> Fut<'a, Option<SessionRow>>;
     /// All session summaries, by id.

@@ -36,7 +36,8 @@ const VERSION_COLUMNS: &str = "g.id, g.name, v.version, v.key_points::text AS ke
     v.programming_time_s";
 
 const SESSION_COLUMNS: &str = "id, token_sha256, clock, robot, scenario, mode, guide_id, \
-    guide_version, follow_latest, q, owner, owner_url, lease_until_unix_ms, updated_at_unix_ms";
+    guide_version, follow_latest, q, gains, owner, owner_url, lease_until_unix_ms, \
+    updated_at_unix_ms";
 
 fn version_row(r: &PgRow) -> Result<GuideVersion, StorageError> {
     Ok(GuideVersion {
@@ -68,6 +69,10 @@ fn session_row(r: &PgRow) -> Result<SessionRow, StorageError> {
             .transpose()?,
         follow_latest: r.try_get("follow_latest")?,
         q: r.try_get("q")?,
+        gains: r
+            .try_get::<Option<&str>, _>("gains")?
+            .map(parse)
+            .transpose()?,
         owner: r.try_get("owner")?,
         owner_url: r.try_get("owner_url")?,
         lease_until_unix_ms: r.try_get("lease_until_unix_ms")?,
@@ -106,6 +111,53 @@ fn call<'a, T: Send + 'a>(
 /// The version number as Postgres' INTEGER; `None` beyond it (no such version can exist).
 fn pg_version(v: u32) -> Option<i32> {
     i32::try_from(v).ok()
+}
+
+/// `ON CONFLICT … DO UPDATE` only where the stored summary is free to take: nobody's, this
+/// owner's already, or its lease ended before this summary was taken (docs/architecture.md §9).
+const CLAIMABLE: &str = " WHERE sessions.owner IS NULL OR sessions.owner = excluded.owner \
+    OR sessions.lease_until_unix_ms IS NULL \
+    OR sessions.lease_until_unix_ms < excluded.updated_at_unix_ms";
+
+/// Inserts or updates a session summary (`condition`: "" always, or [`CLAIMABLE`]); whether a
+/// row was written.
+async fn write_session(
+    pool: &sqlx::PgPool,
+    r: &SessionRow,
+    condition: &str,
+) -> Result<bool, StorageError> {
+    r.validate()?;
+    let sql = format!(
+        "INSERT INTO sessions ({SESSION_COLUMNS}) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15) \
+         ON CONFLICT (id) DO UPDATE SET token_sha256 = excluded.token_sha256, \
+         clock = excluded.clock, robot = excluded.robot, scenario = excluded.scenario, \
+         mode = excluded.mode, guide_id = excluded.guide_id, \
+         guide_version = excluded.guide_version, follow_latest = excluded.follow_latest, \
+         q = excluded.q, gains = excluded.gains, owner = excluded.owner, \
+         owner_url = excluded.owner_url, lease_until_unix_ms = excluded.lease_until_unix_ms, \
+         updated_at_unix_ms = excluded.updated_at_unix_ms{condition}"
+    );
+    let gains = r.gains.as_ref().map(json).transpose()?;
+    let done = sqlx::query(&sql)
+        .bind(&r.id)
+        .bind(&r.token_sha256)
+        .bind(clock_name(r.clock))
+        .bind(&r.robot)
+        .bind(&r.scenario)
+        .bind(r.mode.as_str())
+        .bind(r.guide_id)
+        // validate() bounds the version to INTEGER.
+        .bind(r.guide_version.and_then(pg_version))
+        .bind(r.follow_latest)
+        .bind(&r.q)
+        .bind(gains)
+        .bind(&r.owner)
+        .bind(&r.owner_url)
+        .bind(r.lease_until_unix_ms)
+        .bind(r.updated_at_unix_ms)
+        .execute(pool)
+        .await?;
+    Ok(done.rows_affected() > 0)
 }
 
 impl PostgresStorage {
@@ -352,39 +404,13 @@ impl Storage for PostgresStorage {
 
     fn upsert_session<'a>(&'a self, r: &'a SessionRow) -> Fut<'a, ()> {
         call(async move {
-            r.validate()?;
-            sqlx::query(
-                "INSERT INTO sessions (id, token_sha256, clock, robot, scenario, mode, guide_id, \
-                 guide_version, follow_latest, q, owner, owner_url, lease_until_unix_ms, \
-                 updated_at_unix_ms) \
-                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14) \
-                 ON CONFLICT (id) DO UPDATE SET token_sha256 = excluded.token_sha256, \
-                 clock = excluded.clock, robot = excluded.robot, scenario = excluded.scenario, \
-                 mode = excluded.mode, guide_id = excluded.guide_id, \
-                 guide_version = excluded.guide_version, follow_latest = excluded.follow_latest, \
-                 q = excluded.q, owner = excluded.owner, owner_url = excluded.owner_url, \
-                 lease_until_unix_ms = excluded.lease_until_unix_ms, \
-                 updated_at_unix_ms = excluded.updated_at_unix_ms",
-            )
-            .bind(&r.id)
-            .bind(&r.token_sha256)
-            .bind(clock_name(r.clock))
-            .bind(&r.robot)
-            .bind(&r.scenario)
-            .bind(r.mode.as_str())
-            .bind(r.guide_id)
-            // validate() bounds the version to INTEGER.
-            .bind(r.guide_version.and_then(pg_version))
-            .bind(r.follow_latest)
-            .bind(&r.q)
-            .bind(&r.owner)
-            .bind(&r.owner_url)
-            .bind(r.lease_until_unix_ms)
-            .bind(r.updated_at_unix_ms)
-            .execute(&self.pool)
-            .await?;
+            write_session(&self.pool, r, "").await?;
             Ok(())
         })
+    }
+
+    fn claim_session<'a>(&'a self, r: &'a SessionRow) -> Fut<'a, bool> {
+        call(async move { write_session(&self.pool, r, CLAIMABLE).await })
     }
 
     fn session<'a>(&'a self, id: &'a str) -> Fut<'a, Option<SessionRow>> {
