@@ -204,11 +204,20 @@ impl Session {
         Ok(snap)
     }
 
-    /// Lets queued commands take effect before answering: a manual session runs one tick
-    /// (a realtime one runs its next tick within 1 ms anyway).
+    /// Lets queued commands take effect before answering: a manual session runs one tick, a
+    /// real-time one is waited for (≤ 100 ms) until it has run them.
     pub async fn settle(&self) -> Result<(), SessionError> {
         if self.clock == ClockKind::Manual {
             self.step(1).await?;
+            return Ok(());
+        }
+        // A real-time core drains its commands at the start of a tick: once two more ticks
+        // are published, what was queued before shows in the snapshot (what answers and the
+        // stored summary read). Bounded, in case the loop is stalled or stopping.
+        let t0 = self.snapshot().tick;
+        let deadline = tokio::time::Instant::now() + std::time::Duration::from_millis(100);
+        while self.snapshot().tick < t0 + 2 && tokio::time::Instant::now() < deadline {
+            tokio::time::sleep(std::time::Duration::from_millis(1)).await;
         }
         Ok(())
     }
