@@ -10,8 +10,16 @@ use vguide_shared::protocol::{ClientMessage, Gains};
 pub enum Action {
     /// Watch a session from the server's list (as an observer).
     WatchSession(String),
-    /// Create a realtime session and control it.
-    CreateSession,
+    /// Create a realtime session (on this guide and scenario, if given) and control it; its
+    /// id and token go in the page's URL.
+    CreateSession {
+        guide_id: Option<i64>,
+        scenario: Option<String>,
+    },
+    /// Leave the session for the session picker.
+    PickSession,
+    /// Close the alert banner.
+    DismissAlert,
     /// A message to the session over the data source (mode, record, hand, release, …).
     Send(ClientMessage),
     /// Select a key point (`None`: deselect).

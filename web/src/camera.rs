@@ -18,6 +18,41 @@ impl Viewport {
     }
 }
 
+/// Orbit speed, rad per point of mouse motion: a 200-point drag turns the view 46°.
+pub const ORBIT_RAD_PER_POINT: f64 = 0.004;
+/// Highest pitch, rad (just short of straight down, where `look_at` loses its up vector).
+pub const PITCH_MAX_RAD: f64 = 1.55;
+/// Lowest pitch, rad: slightly below the target's horizon at most.
+pub const PITCH_MIN_RAD: f64 = -0.35;
+/// The eye stays at least this high above the floor, m.
+pub const EYE_MIN_Z_M: f64 = 0.03;
+
+/// The standard views of the view buttons.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ViewPreset {
+    /// From above, the robot at the bottom of the screen.
+    Top,
+    /// From in front of the robot (from +x), looking back at it.
+    Front,
+    /// From the robot's right (from −y).
+    Side,
+    /// The initial view.
+    Reset,
+}
+
+impl ViewPreset {
+    pub const ALL: [Self; 4] = [Self::Top, Self::Front, Self::Side, Self::Reset];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Top => "top",
+            Self::Front => "front",
+            Self::Side => "side",
+            Self::Reset => "reset",
+        }
+    }
+}
+
 /// Camera orbiting `target` at `distance_m`, yaw about world z, pitch above the xy plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OrbitCamera {
@@ -120,10 +155,42 @@ impl OrbitCamera {
         (self.eye(), (b - a).normalize())
     }
 
-    /// Orbit by a mouse drag of (dx, dy) points.
+    /// Orbit by a mouse drag of (dx, dy) points ([`ORBIT_RAD_PER_POINT`]); the pitch stays
+    /// within its limits and the eye above the floor.
     pub fn orbit(&mut self, dx: f32, dy: f32) {
-        self.yaw_rad -= dx as f64 * 0.008;
-        self.pitch_rad = (self.pitch_rad + dy as f64 * 0.008).clamp(-1.5, 1.5);
+        self.yaw_rad -= dx as f64 * ORBIT_RAD_PER_POINT;
+        self.pitch_rad += dy as f64 * ORBIT_RAD_PER_POINT;
+        self.limit_pitch();
+    }
+
+    /// The lowest pitch at which the eye is [`EYE_MIN_Z_M`] above the floor (and not below
+    /// [`PITCH_MIN_RAD`]).
+    pub fn min_pitch(&self) -> f64 {
+        let s = ((EYE_MIN_Z_M - self.target.z) / self.distance_m.max(1e-6)).clamp(-1.0, 1.0);
+        s.asin().clamp(PITCH_MIN_RAD, PITCH_MAX_RAD)
+    }
+
+    fn limit_pitch(&mut self) {
+        self.pitch_rad = self.pitch_rad.clamp(self.min_pitch(), PITCH_MAX_RAD);
+    }
+
+    /// Goes to a standard view around `work_m` (the work area: the scenario's board, else
+    /// the guide, else the default target).
+    pub fn preset(&mut self, view: ViewPreset, work_m: Vector3<f64>) {
+        let (yaw, pitch, distance) = match view {
+            ViewPreset::Top => (std::f64::consts::PI, PITCH_MAX_RAD, 0.9),
+            ViewPreset::Front => (0.0, 0.12, 0.9),
+            ViewPreset::Side => (-std::f64::consts::FRAC_PI_2, 0.12, 0.9),
+            ViewPreset::Reset => {
+                *self = Self::default();
+                return;
+            }
+        };
+        self.target = work_m;
+        self.yaw_rad = yaw;
+        self.pitch_rad = pitch;
+        self.distance_m = distance;
+        self.limit_pitch();
     }
 
     /// Pan the target in the view plane by a drag of (dx, dy) points in a viewport `h` high.
@@ -133,11 +200,20 @@ impl OrbitCamera {
         let right = fwd.cross(&Vector3::z()).normalize();
         let up = right.cross(&fwd);
         self.target += (-right * dx as f64 + up * dy as f64) * per_point;
+        self.target.z = self.target.z.max(0.0);
+        self.limit_pitch();
     }
 
     /// Zoom by a scroll of `scroll` points (positive: closer).
     pub fn zoom(&mut self, scroll: f32) {
         self.distance_m = (self.distance_m * (-(scroll as f64) * 0.002).exp()).clamp(0.1, 10.0);
+        self.limit_pitch();
+    }
+
+    /// Points per metre at the depth of `p` (for handles of a constant screen size).
+    pub fn points_per_m(&self, p: &Vector3<f64>, vp: &Viewport) -> f64 {
+        let depth = (p - self.eye()).dot(&(self.target - self.eye()).normalize());
+        vp.h as f64 / (2.0 * depth.max(self.near_m) * (self.fov_y_rad / 2.0).tan())
     }
 }
 
@@ -179,6 +255,56 @@ mod tests {
         let n = (cam.eye() - cam.target).normalize();
         let hit = ray_plane(&o, &d, &p, &n).unwrap();
         assert!((hit - p).norm() < 1e-6);
+    }
+
+    /// The new user: 200 px of drag turned the view 180° and went under the floor.
+    #[test]
+    fn orbiting_is_gentle_and_stays_above_the_floor() {
+        let mut cam = OrbitCamera::default();
+        let yaw = cam.yaw_rad;
+        cam.orbit(200.0, 0.0);
+        assert!((cam.yaw_rad - yaw).abs().to_degrees() < 60.0);
+        for _ in 0..50 {
+            cam.orbit(0.0, -100.0);
+        }
+        assert!(cam.eye().z >= EYE_MIN_Z_M - 1e-9, "eye {}", cam.eye());
+        for _ in 0..50 {
+            cam.orbit(0.0, 100.0);
+        }
+        assert!((cam.pitch_rad - PITCH_MAX_RAD).abs() < 1e-12);
+        // Zooming out below the horizon and panning down keep the eye above the floor.
+        cam.pitch_rad = cam.min_pitch();
+        cam.zoom(-2000.0);
+        cam.pan(0.0, -5000.0, 500.0);
+        assert!(cam.eye().z >= EYE_MIN_Z_M - 1e-9 && cam.target.z >= 0.0);
+    }
+
+    #[test]
+    fn view_presets_look_from_above_the_front_and_the_side() {
+        let mut cam = OrbitCamera::default();
+        let work = Vector3::new(0.5, 0.1, 0.12);
+        cam.preset(ViewPreset::Top, work);
+        let d = (cam.target - cam.eye()).normalize();
+        assert!(d.z < -0.99 && cam.target == work);
+        cam.preset(ViewPreset::Front, work);
+        assert!((cam.eye() - work).x > 0.8);
+        cam.preset(ViewPreset::Side, work);
+        assert!((cam.eye() - work).y < -0.8);
+        cam.preset(ViewPreset::Reset, work);
+        assert_eq!(cam, OrbitCamera::default());
+        let vp = Viewport {
+            x: 0.0,
+            y: 0.0,
+            w: 800.0,
+            h: 600.0,
+        };
+        // A 1 cm segment at the target spans points_per_m / 100 points on screen.
+        let ppm = cam.points_per_m(&cam.target, &vp);
+        let right = (cam.target - cam.eye()).cross(&Vector3::z()).normalize() * 0.01;
+        let a = cam.project(&cam.target, &vp).unwrap();
+        let b = cam.project(&(cam.target + right), &vp).unwrap();
+        let px = (b.0 - a.0).hypot(b.1 - a.1) as f64;
+        assert!((px - ppm * 0.01).abs() < 0.05 * px, "{px} vs {}", ppm * 0.01);
     }
 
     #[test]

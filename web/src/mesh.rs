@@ -72,7 +72,9 @@ impl Mesh {
                     p[axis] = sign * h[axis];
                     p[u] = su * h[u];
                     p[w] = sw * h[w];
-                    self.push(pose * Point3::from(p).coords, pose.rotation * n, color);
+                    // An isometry moves a point (rotation and translation); applied to a
+                    // vector it would only rotate it, drawing the box at the origin.
+                    self.push((pose * Point3::from(p)).coords, pose.rotation * n, color);
                 }
                 let quad = if sign > 0.0 {
                     [0, 1, 2, 0, 2, 3]
@@ -259,6 +261,45 @@ impl Mesh {
         }
     }
 
+    /// A flat disc of `radius` in the horizontal plane at `center` (unlit), e.g. a shadow.
+    pub fn add_disc(&mut self, center: &Vector3<f64>, radius: f64, color: [f32; 4], segments: usize) {
+        let c = self.base();
+        self.push(*center, Vector3::zeros(), color);
+        for k in 0..=segments {
+            let t = std::f64::consts::TAU * k as f64 / segments as f64;
+            let p = center + Vector3::new(t.cos(), t.sin(), 0.0) * radius;
+            self.push(p, Vector3::zeros(), color);
+        }
+        for k in 0..segments as u32 {
+            self.indices.extend([c, c + 1 + k, c + 2 + k]);
+        }
+    }
+
+    /// A vertical ribbon from the polyline `top` down to height `bottom_z` (unlit colour
+    /// from `color`, shaded by a horizontal normal), e.g. the side of the contour part.
+    pub fn add_curtain(&mut self, top: &[Vector3<f64>], bottom_z: f64, color: [f32; 4]) {
+        if top.len() < 2 {
+            return;
+        }
+        let base = self.base();
+        for (i, p) in top.iter().enumerate() {
+            let t = if i + 1 < top.len() {
+                top[i + 1] - p
+            } else {
+                p - top[i - 1]
+            };
+            let n = Vector3::new(t.y, -t.x, 0.0)
+                .try_normalize(1e-12)
+                .unwrap_or_else(Vector3::x);
+            self.push(*p, n, color);
+            self.push(Vector3::new(p.x, p.y, bottom_z), n, color);
+        }
+        for i in 0..top.len() as u32 - 1 {
+            let a = base + 2 * i;
+            self.indices.extend([a, a + 1, a + 2, a + 2, a + 1, a + 3]);
+        }
+    }
+
     /// Axes of a frame: x red, y green, z blue.
     pub fn add_frame(&mut self, pose: &Isometry3<f64>, length: f64, radius: f64, alpha: f32) {
         let o = pose.translation.vector;
@@ -343,6 +384,37 @@ mod tests {
                 .iter()
                 .all(|v| v.position.iter().all(|c| c.is_finite()))
         );
+    }
+
+    /// The new user's first screenshot: the contour board was drawn at the robot's base.
+    #[test]
+    fn a_box_is_drawn_at_its_pose_not_at_the_origin() {
+        let mut m = Mesh::default();
+        let pose = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.5, 0.1, 0.09),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3),
+        );
+        m.add_box(&pose, [0.37, 0.37, 0.02], [1.0; 4]);
+        let n = m.vertices.len() as f64;
+        let c = m.vertices.iter().fold(Vector3::zeros(), |acc, v| {
+            acc + Vector3::new(v.position[0], v.position[1], v.position[2]).cast::<f64>()
+        }) / n;
+        assert!((c - Vector3::new(0.5, 0.1, 0.09)).norm() < 1e-6, "centre {c}");
+        let zs: Vec<f32> = m.vertices.iter().map(|v| v.position[2]).collect();
+        assert!(zs.iter().all(|z| (z - 0.08).abs() < 1e-6 || (z - 0.10).abs() < 1e-6));
+    }
+
+    #[test]
+    fn discs_and_curtains_are_indexed_in_range() {
+        let mut m = Mesh::default();
+        m.add_disc(&Vector3::new(0.5, 0.1, 0.1), 0.01, [0.0, 0.0, 0.0, 0.3], 16);
+        let top: Vec<_> = (0..5)
+            .map(|i| Vector3::new(0.4 + 0.01 * i as f64, 0.1, 0.12))
+            .collect();
+        m.add_curtain(&top, 0.1, [1.0; 4]);
+        assert_eq!(m.triangles(), 16 + 8);
+        let n = m.vertices.len() as u32;
+        assert!(m.indices.iter().all(|&i| i < n));
     }
 
     #[test]

@@ -30,3 +30,24 @@ pub fn query_param(name: &str) -> Option<String> {
         .map(|(_, v)| v.to_string())
         .filter(|v| !v.is_empty())
 }
+
+/// Replaces the page's URL query (`?session=…&token=…`, or empty) without reloading, so
+/// that a reload or a shared link opens the same session.
+pub fn set_url_query(query: &str) {
+    let Some(window) = web_sys::window() else {
+        return;
+    };
+    use wasm_bindgen::{JsCast, JsValue};
+    let path = window.location().pathname().unwrap_or_else(|_| "/".into());
+    // `history.replaceState(null, "", url)`, through Reflect (web-sys's `History` feature
+    // is not enabled).
+    let Ok(history) = js_sys::Reflect::get(&window, &"history".into()) else {
+        return;
+    };
+    if let Ok(f) = js_sys::Reflect::get(&history, &"replaceState".into())
+        && let Ok(f) = f.dyn_into::<js_sys::Function>()
+    {
+        let url = JsValue::from(format!("{path}{query}"));
+        let _ = f.call3(&history, &JsValue::NULL, &"".into(), &url);
+    }
+}

@@ -4,6 +4,7 @@
 //! preview and the fading ghost of the previous version.
 
 use crate::mesh::Mesh;
+use crate::model::readout::surface_below;
 use crate::model::{GuideView, Model};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use vguide_shared::KeyPoint;
@@ -16,6 +17,12 @@ pub const SELECTED_COLOR: [f32; 4] = [0.95, 0.2, 0.85, 1.0];
 pub const RECORDED_COLOR: [f32; 4] = [0.9, 0.15, 0.15, 1.0];
 pub const HAND_COLOR: [f32; 4] = [0.1, 0.8, 0.45, 1.0];
 pub const REFERENCE_COLOR: [f32; 4] = [0.1, 0.55, 0.2, 1.0];
+/// The side of the contour part, from the path down to the board.
+pub const PART_COLOR: [f32; 4] = [0.85, 0.72, 0.5, 0.55];
+pub const DROP_LINE_COLOR: [f32; 4] = [0.15, 0.15, 0.2, 1.0];
+pub const SHADOW_COLOR: [f32; 4] = [0.05, 0.05, 0.1, 0.45];
+/// Recorded points drawn as spheres at most; beyond, a line with every k-th sphere.
+const RECORDED_SPHERES_MAX: usize = 60;
 
 /// Key point sphere radius, m (also the picking radius in the world).
 pub const KEY_RADIUS_M: f64 = 0.008;
@@ -95,6 +102,9 @@ pub fn build(model: &Model, now_s: f64) -> Scene {
             .map(|r| Vector3::from(r.position))
             .collect();
         o.add_tube(&pts, &[REFERENCE_COLOR], 0.0015, 6);
+        // The part's edge below the path, down to the board: where the path is in depth.
+        let board_top = b.center[2] + b.size_m[2] / 2.0;
+        sc.transparent.add_curtain(&pts, board_top, PART_COLOR);
     }
     // Robot.
     if let (Some(robot), Some(st)) = (&model.robot, &model.state) {
@@ -128,6 +138,8 @@ pub fn build(model: &Model, now_s: f64) -> Scene {
             );
         }
         o.add_frame(&tool, 0.06, 0.0025, 1.0);
+        drop_line(&mut sc, model, &tool.translation.vector);
+        let o = &mut sc.opaque;
         // Virtual mechanism and the spring to the tool, coloured by the guide's force.
         if let Some(vm) = &st.vm {
             let vmp = Isometry3::from_parts(
@@ -152,14 +164,21 @@ pub fn build(model: &Model, now_s: f64) -> Scene {
             o.add_sphere(&hp, 0.012, HAND_COLOR, 10, 16);
             o.add_cylinder_between(&hp, &tool.translation.vector, 0.0015, HAND_COLOR, 8, false);
         }
-        // Recorded points of the recording in progress.
+        // Recorded points of the recording in progress (continuous samples as a line).
         if let Some(r) = &st.recording {
-            for kp in &r.points {
+            let n = r.points.len();
+            let every = n.div_ceil(RECORDED_SPHERES_MAX).max(1);
+            if every > 1 {
+                let pts: Vec<_> = r.points.iter().map(|kp| kp.p()).collect();
+                o.add_tube(&pts, &[RECORDED_COLOR], 0.0015, 6);
+            }
+            for kp in r.points.iter().step_by(every) {
                 o.add_sphere(&kp.p(), 0.005, RECORDED_COLOR, 8, 12);
             }
         }
     }
     // Guide, preview, ghost.
+    let o = &mut sc.opaque;
     match (&model.preview, &model.guide) {
         (Some(p), Some(g)) => {
             guide_tube(o, p, PREVIEW_COLOR, 0.003, true);
@@ -207,9 +226,27 @@ pub fn build(model: &Model, now_s: f64) -> Scene {
     sc
 }
 
+/// The depth cue of the TCP: a vertical line down to the surface below it (the board in a
+/// scenario, else the floor) and a shadow there.
+fn drop_line(sc: &mut Scene, model: &Model, tcp: &Vector3<f64>) {
+    let board = model.scenario.as_ref().map(|s| &s.board);
+    let z = surface_below(board, tcp);
+    if tcp.z <= z {
+        return;
+    }
+    let foot = Vector3::new(tcp.x, tcp.y, z);
+    sc.opaque
+        .add_cylinder_between(tcp, &foot, 0.0008, DROP_LINE_COLOR, 6, false);
+    // Just above the surface, so that it is not hidden in it.
+    let lifted = foot + Vector3::new(0.0, 0.0, 0.0008);
+    sc.transparent.add_disc(&lifted, 0.009, SHADOW_COLOR, 24);
+    sc.opaque.add_disc(&lifted, 0.0015, DROP_LINE_COLOR, 8);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::fixtures;
 
     #[test]
     fn an_empty_model_draws_the_grid_only_and_forces_map_to_colours() {
@@ -218,5 +255,54 @@ mod tests {
         assert_eq!(sc.transparent.triangles(), 0);
         assert_eq!(force_color(0.0, 30.0)[0], 0.0);
         assert_eq!(force_color(60.0, 30.0), [1.0, 0.0, 0.15, 1.0]);
+    }
+
+    /// Vertices of `mesh` with this colour.
+    fn coloured(mesh: &Mesh, c: [f32; 4]) -> Vec<Vector3<f64>> {
+        mesh.vertices
+            .iter()
+            .filter(|v| v.color == c)
+            .map(|v| Vector3::new(v.position[0], v.position[1], v.position[2]).cast())
+            .collect()
+    }
+
+    #[test]
+    fn the_tool_has_a_drop_line_and_shadow_on_the_board_and_the_board_is_under_the_path() {
+        let mut m = fixtures::operator();
+        m.robot = Some(vguide_shared::protocol::RobotDescription {
+            name: "r".into(),
+            joint_names: Vec::new(),
+            shapes: Vec::new(),
+            tcp_in_last_link: KeyPoint {
+                position: [0.0; 3],
+                orientation: [1.0, 0.0, 0.0, 0.0],
+            },
+        });
+        m.scenario = Some(fixtures::scenario());
+        let sc = build(&m, 0.0);
+        // The drop line runs from the TCP (0.45, 0.1, 0.3) down to the board's top (0.10 m).
+        let line = coloured(&sc.opaque, DROP_LINE_COLOR);
+        assert!(!line.is_empty());
+        let zs = line.iter().map(|p| p.z);
+        let (lo, hi) = zs.fold((f64::INFINITY, 0.0f64), |(a, b), z| (a.min(z), b.max(z)));
+        assert!((lo - 0.1).abs() < 1e-3 && (hi - 0.3).abs() < 1e-3, "{lo} {hi}");
+        assert!(line.iter().all(|p| (p.x - 0.45).abs() < 0.003 && (p.y - 0.1).abs() < 0.003));
+        let shadow = coloured(&sc.transparent, SHADOW_COLOR);
+        assert!(shadow.iter().all(|p| (p.z - 0.1008).abs() < 1e-6));
+        // The part's side hangs from the path down to the board.
+        let part = coloured(&sc.transparent, PART_COLOR);
+        assert!(part.iter().all(|p| (0.0999..=0.1201).contains(&p.z)));
+        // The board is drawn where the scenario puts it (centre 0.45, 0.1).
+        let board = coloured(&sc.opaque, [0.76, 0.6, 0.42, 1.0]);
+        let c = board.iter().sum::<Vector3<f64>>() / board.len() as f64;
+        assert!((c - Vector3::new(0.45, 0.1, 0.09)).norm() < 1e-6, "{c}");
+        // Off the board, the line goes to the floor.
+        m.state.as_mut().unwrap().tool.position = [0.9, 0.5, 0.3];
+        let sc = build(&m, 0.0);
+        let lo = coloured(&sc.opaque, DROP_LINE_COLOR)
+            .iter()
+            .map(|p| p.z)
+            .fold(f64::INFINITY, f64::min);
+        assert!(lo.abs() < 1e-3);
     }
 }

@@ -12,6 +12,10 @@ pub enum StatusValue {
     Point(f32, f32),
     /// Screen positions, CSS px: `[[x, y], …]`.
     Points(Vec<(f32, f32)>),
+    /// Numbers: `[a, b, …]`.
+    Numbers(Vec<f64>),
+    /// Named rectangles, CSS px: `{ name: [x, y, w, h], … }`.
+    Rects(Vec<(String, [f32; 4])>),
 }
 
 impl From<bool> for StatusValue {
@@ -35,6 +39,18 @@ impl<T: Into<StatusValue>> From<Option<T>> for StatusValue {
 impl From<String> for StatusValue {
     fn from(v: String) -> Self {
         Self::Text(v)
+    }
+}
+
+impl From<&'static str> for StatusValue {
+    fn from(v: &'static str) -> Self {
+        Self::Text(v.into())
+    }
+}
+
+impl<const N: usize> From<[f64; N]> for StatusValue {
+    fn from(v: [f64; N]) -> Self {
+        Self::Numbers(v.to_vec())
     }
 }
 
@@ -72,6 +88,47 @@ pub struct Status {
     pub triangles: usize,
     /// Guide edits sent over REST.
     pub edits_sent: u32,
+    /// The controls that change the session work (operator, connected, session exists).
+    pub controls_enabled: bool,
+    /// The server said the session does not exist.
+    pub session_gone: bool,
+    /// The alert banner's text.
+    pub alert: Option<String>,
+    /// Camera yaw and pitch, degrees.
+    pub camera_deg: [f64; 2],
+    /// The 3D view, CSS px: `[x, y, w, h]`.
+    pub view_rect: [f32; 4],
+    /// TCP position, mm, and orientation `[w, x, y, z]` (what the readout shows).
+    pub tcp_mm: Option<[f64; 3]>,
+    pub tool_q: Option<[f64; 4]>,
+    /// A hand holds the tool (the server's state).
+    pub hand: bool,
+    /// The constraint of the tool drag in progress (`view plane`, `vertical`, `horizontal`).
+    pub hand_constraint: Option<&'static str>,
+    /// The ring being dragged and the angle turned so far, degrees.
+    pub rotating: Option<(&'static str, f64)>,
+    /// The TCP against the scenario's reference: distance, height, tilt, orientation error,
+    /// and the reference's ideal orientation there.
+    pub reference_distance_mm: Option<f64>,
+    pub reference_dz_mm: Option<f64>,
+    pub tilt_deg: Option<f64>,
+    pub rule_error_deg: Option<f64>,
+    pub rule_q: Option<[f64; 4]>,
+    /// The reference path on screen (every 5 mm), CSS px.
+    pub reference_px: Vec<(f32, f32)>,
+    /// Grab points of the rotation rings (tool x, y, z) and their centre, CSS px.
+    pub rings_px: Vec<(f32, f32)>,
+    pub rings_center_px: Option<(f32, f32)>,
+    /// Continuous sampling runs; points in the recording; the recording in words.
+    pub sampling: bool,
+    pub recorded: usize,
+    pub recording_line: String,
+    /// Key point labels drawn (the others overlapped).
+    pub labels_drawn: usize,
+    /// The version an undo would revert to.
+    pub undo_target: Option<u32>,
+    /// Named controls, CSS px (`record`, `finish`, `mode:free`, `kp:3:z`, `view:top`, …).
+    pub controls: Vec<(String, [f32; 4])>,
 }
 
 impl Status {
@@ -106,6 +163,41 @@ impl Status {
             ("pace_ms", n(self.pace_ms)),
             ("triangles", n(self.triangles as f64)),
             ("edits_sent", n(self.edits_sent.into())),
+            ("controls_enabled", self.controls_enabled.into()),
+            ("session_gone", self.session_gone.into()),
+            ("alert", self.alert.clone().into()),
+            ("camera_deg", self.camera_deg.into()),
+            (
+                "view_rect",
+                StatusValue::Numbers(self.view_rect.iter().map(|&v| v.into()).collect()),
+            ),
+            ("tcp_mm", self.tcp_mm.into()),
+            ("tool_q", self.tool_q.into()),
+            ("hand", self.hand.into()),
+            ("hand_constraint", self.hand_constraint.into()),
+            ("rotating_axis", self.rotating.map(|r| r.0).into()),
+            ("rotating_deg", self.rotating.map(|r| r.1).into()),
+            ("reference_distance_mm", self.reference_distance_mm.into()),
+            ("reference_dz_mm", self.reference_dz_mm.into()),
+            ("tilt_deg", self.tilt_deg.into()),
+            ("rule_error_deg", self.rule_error_deg.into()),
+            ("rule_q", self.rule_q.into()),
+            (
+                "reference_px",
+                StatusValue::Points(self.reference_px.clone()),
+            ),
+            ("rings_px", StatusValue::Points(self.rings_px.clone())),
+            (
+                "rings_center_px",
+                self.rings_center_px
+                    .map_or(StatusValue::Null, |(x, y)| StatusValue::Point(x, y)),
+            ),
+            ("sampling", self.sampling.into()),
+            ("recorded", n(self.recorded as f64)),
+            ("recording_line", self.recording_line.clone().into()),
+            ("labels_drawn", n(self.labels_drawn as f64)),
+            ("undo_target", self.undo_target.map(f64::from).into()),
+            ("controls", StatusValue::Rects(self.controls.clone())),
         ]
     }
 
@@ -133,6 +225,24 @@ impl Status {
                         a.push(&point(x, y));
                     }
                     a.into()
+                }
+                StatusValue::Numbers(xs) => {
+                    let a = js_sys::Array::new();
+                    for x in xs {
+                        a.push(&x.into());
+                    }
+                    a.into()
+                }
+                StatusValue::Rects(rs) => {
+                    let obj = js_sys::Object::new();
+                    for (name, r) in rs {
+                        let a = js_sys::Array::new();
+                        for v in r {
+                            a.push(&f64::from(v).into());
+                        }
+                        let _ = js_sys::Reflect::set(&obj, &name.into(), &a);
+                    }
+                    obj.into()
                 }
             };
             let _ = js_sys::Reflect::set(&o, &key.into(), &v);
@@ -179,6 +289,31 @@ mod tests {
                 "pace_ms",
                 "triangles",
                 "edits_sent",
+                "controls_enabled",
+                "session_gone",
+                "alert",
+                "camera_deg",
+                "view_rect",
+                "tcp_mm",
+                "tool_q",
+                "hand",
+                "hand_constraint",
+                "rotating_axis",
+                "rotating_deg",
+                "reference_distance_mm",
+                "reference_dz_mm",
+                "tilt_deg",
+                "rule_error_deg",
+                "rule_q",
+                "reference_px",
+                "rings_px",
+                "rings_center_px",
+                "sampling",
+                "recorded",
+                "recording_line",
+                "labels_drawn",
+                "undo_target",
+                "controls",
             ]
         );
         assert_eq!(entries[3].1, StatusValue::Number(3.0));

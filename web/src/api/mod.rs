@@ -145,6 +145,18 @@ impl ApiClient {
         );
     }
 
+    /// `GET /api/v1/sessions/{session}`: only whether it exists is read.
+    pub fn check_session(&self, session: &str) {
+        let path = format!("/api/v1/sessions/{session}");
+        self.send(Method::Get, path, None, false, Call::SessionCheck);
+    }
+
+    /// `GET /api/v1/guides/{guide}`: the latest version.
+    pub fn latest_guide(&self, guide: i64) {
+        let path = format!("/api/v1/guides/{guide}");
+        self.send(Method::Get, path, None, false, Call::LatestGuide);
+    }
+
     /// `PUT /api/v1/sessions/{session}/gains`.
     pub fn set_gains(&self, session: &str, gains: &Gains) {
         let path = format!("/api/v1/sessions/{session}/gains");

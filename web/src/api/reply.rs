@@ -21,6 +21,10 @@ pub enum Call {
     },
     SetGains,
     Reset,
+    /// `GET /sessions/{id}` while disconnected: does the session still exist?
+    SessionCheck,
+    /// The latest version of a guide (to resolve a 409).
+    LatestGuide,
 }
 
 impl Call {
@@ -33,6 +37,8 @@ impl Call {
             Self::Versions => "versions",
             Self::GuideEdit { .. } => "edit",
             Self::SetGains | Self::Reset => "session",
+            Self::SessionCheck => "session check",
+            Self::LatestGuide => "guide",
         }
     }
 }
@@ -60,6 +66,8 @@ pub enum ApiReply {
         origin: EditOrigin,
         version: GuideVersion,
     },
+    /// The latest version of a guide.
+    LatestGuide(GuideVersion),
     /// A call whose answer the viewer does not read (it shows in the state frames).
     Done(Call),
 }
@@ -106,7 +114,8 @@ impl Reply {
                 origin,
                 version: parse(body).map_err(read)?,
             },
-            call @ (Call::SetGains | Call::Reset) => ApiReply::Done(call),
+            Call::LatestGuide => ApiReply::LatestGuide(parse(body).map_err(read)?),
+            call @ (Call::SetGains | Call::Reset | Call::SessionCheck) => ApiReply::Done(call),
         })
     }
 }

@@ -5,11 +5,13 @@
 
 mod guide_view;
 mod plots;
+pub mod readout;
 
 pub use guide_view::GuideView;
 pub use plots::{PLOT_WINDOW_S, Plots};
+pub use readout::ReferenceReadout;
 
-use crate::history::{EditOrigin, History};
+use crate::history::History;
 use std::collections::VecDeque;
 use vguide_shared::protocol::{
     GuideVersion, RecordingState, RobotDescription, Scenario, ServerMessage, SessionInfo,
@@ -21,6 +23,27 @@ use vguide_shared::{GuideSpec, KeyPoint};
 pub const GHOST_FADE_S: f64 = 4.0;
 /// Status messages kept for the footer.
 const MESSAGES_KEPT: usize = 8;
+/// How long an alert stays up, s (viewer clock); it can be dismissed earlier.
+pub const ALERT_S: f64 = 12.0;
+
+/// How serious an alert is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AlertLevel {
+    /// Something happened that the user should know (an edit re-applied on a newer version).
+    Info,
+    /// Something the user asked for did not happen (a refused edit or record).
+    Error,
+}
+
+/// A message shown where the user is looking (a banner over the 3D view), not only in the
+/// footer's small print.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Alert {
+    pub level: AlertLevel,
+    pub text: String,
+    /// When it was raised, s (viewer clock).
+    pub since_s: f64,
+}
 
 /// Everything the viewer knows.
 #[derive(Debug, Default)]
@@ -48,8 +71,17 @@ pub struct Model {
     pub messages: VecDeque<String>,
     /// Wall-clock latency of the last state frame (server serialization → here), ms.
     pub frame_latency_ms: f64,
-    /// Undo / redo of this viewer's edits.
+    /// Undo / redo of the shown guide.
     pub history: History,
+    /// The banner over the 3D view.
+    pub alert: Option<Alert>,
+    /// The server answered that the session does not exist (404): it was removed, or not
+    /// restored after a restart. The viewer stops reconnecting and offers a new session.
+    pub session_gone: bool,
+    /// While disconnected, the server itself does not answer.
+    pub server_unreachable: bool,
+    /// Session time at which the continuous sampling in progress started, s.
+    pub sampling_since_s: Option<f64>,
 }
 
 impl Model {
@@ -58,6 +90,33 @@ impl Model {
         while self.messages.len() > MESSAGES_KEPT {
             self.messages.pop_front();
         }
+    }
+
+    /// Raises the banner (and notes it in the footer's log).
+    pub fn alert(&mut self, level: AlertLevel, text: impl Into<String>, now_s: f64) {
+        let text = text.into();
+        self.note(text.clone());
+        self.alert = Some(Alert {
+            level,
+            text,
+            since_s: now_s,
+        });
+    }
+
+    /// The alert to show at `now_s` (none once it has been up for [`ALERT_S`]).
+    pub fn shown_alert(&self, now_s: f64) -> Option<&Alert> {
+        self.alert.as_ref().filter(|a| now_s - a.since_s < ALERT_S)
+    }
+
+    /// Whether the controls that change the session work now: an operator, connected, on a
+    /// session that exists. Everything that sends is disabled otherwise.
+    pub fn controls_enabled(&self) -> bool {
+        self.can_control && self.connected && !self.session_gone
+    }
+
+    /// The TCP against the scenario's reference, when there is both.
+    pub fn readout(&self) -> Option<ReferenceReadout> {
+        readout::reference_readout(self.scenario.as_ref()?, &self.state.as_ref()?.tool)
     }
 
     /// The guide version the viewer shows (the server's, not a preview).
@@ -96,6 +155,9 @@ impl Model {
         if let (Some(o), Some(n)) = (&old, &v)
             && o.version.id == n.id
         {
+            if n.version > o.version.version {
+                self.history.observe(o.version.version, n);
+            }
             self.ghost = Some((o.clone(), now_s));
         } else {
             self.ghost = None;
@@ -114,13 +176,10 @@ impl Model {
         true
     }
 
-    /// The server answered an edit of ours that replaced version `from` with `version`: the
-    /// history records it, and the new version is shown (keeping the history).
-    pub fn apply_edit(&mut self, from: u32, origin: EditOrigin, version: GuideVersion, now_s: f64) {
-        self.history.record(from, origin);
-        let history = std::mem::take(&mut self.history);
+    /// The server answered an edit of ours with `version`: it is shown (unless the
+    /// WebSocket's event showed it first); the history sees it in [`Self::set_guide`].
+    pub fn apply_edit(&mut self, version: GuideVersion, now_s: f64) {
         self.set_guide(Some(version), now_s);
-        self.history = history;
     }
 
     /// Ghost opacity in [0, 1] at `now_s` (0 once faded).
@@ -159,6 +218,12 @@ impl Model {
                 self.frames += 1;
                 self.frame_latency_ms = (now_unix_ms - server_time_ms).max(0.0);
                 self.plots.push(&state);
+                let sampling = state.recording.as_ref().is_some_and(|r| r.sampling);
+                self.sampling_since_s = match (sampling, self.sampling_since_s) {
+                    (true, None) => Some(state.time_s),
+                    (true, t) => t,
+                    (false, _) => None,
+                };
                 self.state = Some(state);
                 false
             }
@@ -178,7 +243,8 @@ impl Model {
                 false
             }
             ServerMessage::Error { code, message } => {
-                self.note(format!("{code}: {message}"));
+                // A refused record, finish or mode change: said where the user looks.
+                self.alert(AlertLevel::Error, format!("{message} ({code})"), now_s);
                 false
             }
         }
@@ -215,11 +281,42 @@ impl Model {
             (Some(RecordingKind::Orientation), _) => "phase 2: teaching orientations",
             (Some(RecordingKind::Portion), _) => "refinement: recording a new portion",
             (None, Mode::Free) => "phase 1 / One Shot: move the tool, press record",
-            (None, Mode::GuidedTranslation) => {
-                "phase 2: orient the tool along the guide, press record"
-            }
-            (None, Mode::Soft) => "refinement: leave the guide where it is wrong, record",
+            (None, Mode::GuidedTranslation) => "phase 2: orient the tool, press record",
+            (None, Mode::Soft) => "refinement: pull the tool where the guide is wrong",
             (None, Mode::Guided) => "guided: the guide holds the tool",
+        }
+    }
+
+    /// The recording in progress in words: what was recorded, and the sampling state
+    /// (`sampling: N samples, t s` while it runs).
+    pub fn recording_line(&self) -> String {
+        use vguide_shared::protocol::RecordingKind;
+        let Some(r) = self.recording() else {
+            return "nothing recorded yet".into();
+        };
+        let n = r.points.len();
+        if r.sampling {
+            let t = match (self.sampling_since_s, &self.state) {
+                (Some(t0), Some(st)) => (st.time_s - t0).max(0.0),
+                _ => 0.0,
+            };
+            return format!("sampling: {n} samples, {t:.1} s");
+        }
+        let plural = |one: &str, many: &str| if n == 1 { one } else { many }.to_string();
+        match r.kind {
+            RecordingKind::KeyPoints => {
+                format!("{n} {} recorded", plural("key point", "key points"))
+            }
+            RecordingKind::Orientation => {
+                format!("{n} {} taught", plural("orientation", "orientations"))
+            }
+            RecordingKind::Portion if r.sample_period_s.is_some() => format!(
+                "{n} {} in the new portion (sampling stopped)",
+                plural("sample", "samples")
+            ),
+            RecordingKind::Portion => {
+                format!("{n} {} in the new portion", plural("pose", "poses"))
+            }
         }
     }
 }
@@ -290,6 +387,30 @@ pub(crate) mod fixtures {
         }
     }
 
+    /// A straight reference along x at z = 0.12 m (the rule pointing the tool straight
+    /// down) over a 37 × 37 cm board whose top is at z = 0.10 m.
+    pub fn scenario() -> vguide_shared::protocol::Scenario {
+        use vguide_shared::protocol::{Board, ReferenceSample, Scenario};
+        let reference = (0..=10)
+            .map(|i| ReferenceSample {
+                position: [0.4 + 0.01 * i as f64, 0.1, 0.12],
+                tangent: [1.0, 0.0, 0.0],
+                orientation: [0.0, 1.0, 0.0, 0.0],
+            })
+            .collect();
+        Scenario {
+            name: "line".into(),
+            description: String::new(),
+            reference,
+            board: Board {
+                center: [0.45, 0.1, 0.09],
+                size_m: [0.37, 0.37, 0.02],
+                orientation: [1.0, 0.0, 0.0, 0.0],
+            },
+            start_q: [0.0; 6],
+        }
+    }
+
     /// An operator's model: version 1 shown, the tool at (0.45, 0.1, 0.3) m.
     pub fn operator() -> Model {
         let mut m = Model {
@@ -348,7 +469,7 @@ mod tests {
         let mut m = Model::default();
         m.set_guide(Some(version(1, 0.0)), 0.0);
         m.selected = Some(3);
-        m.apply_edit(1, EditOrigin::User, version(2, 0.01), 1.0);
+        m.apply_edit(version(2, 0.01), 1.0);
         assert_eq!(m.guide_version(), Some(2));
         assert_eq!(m.history.undo_target(), Some(1));
         assert_eq!(m.selected, Some(3));

@@ -2,6 +2,8 @@
 //! function of the [`Model`] (and of its own small edit state) that draws and returns the
 //! [`Action`]s the user asked for; the app applies them after the frame is drawn.
 
+pub mod alert;
+pub mod controls;
 pub mod footer;
 pub mod gains;
 pub mod key_points;
@@ -23,10 +25,10 @@ use vguide_shared::protocol::Gains;
 /// The panels' own state: what the user is editing before it is applied.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PanelState {
-    /// The teaching panel's "continuous" checkbox.
-    pub continuous: bool,
     /// Gains being edited (sent with "apply").
     pub gains: Gains,
+    /// The key point edited in the table, until its version arrives.
+    pub kp_draft: Option<key_points::KpDraft>,
 }
 
 /// The side panel: the session picker without a session, else the collapsible panels and
@@ -41,20 +43,23 @@ pub fn side_panels(
         return session::show(ui, &model.sessions);
     }
     let mut actions = Vec::new();
-    actions.extend(section(ui, "Teaching", true, |ui| {
-        teaching::show(ui, model, &mut state.continuous)
-    }));
+    actions.extend(section(ui, "Teaching", true, |ui| teaching::show(ui, model)));
     actions.extend(section(ui, "Guide and versions", true, |ui| {
         versions::show(ui, model, gizmo_kind)
     }));
     actions.extend(section(ui, "Key points", false, |ui| {
-        key_points::show(ui, model)
+        key_points::show(ui, model, &mut state.kp_draft)
     }));
     actions.extend(section(ui, "Plots (last 10 s)", true, |ui| {
         plots::show(ui, &model.plots)
     }));
     actions.extend(section(ui, "Gains", false, |ui| {
-        gains::show(ui, &mut state.gains, model.can_control)
+        gains::show(
+            ui,
+            &mut state.gains,
+            model.can_control,
+            model.controls_enabled(),
+        )
     }));
     actions.extend(section(ui, "Session and timing", false, |ui| {
         stats::show(ui, model)
@@ -71,9 +76,9 @@ fn section(
     default_open: bool,
     add: impl FnOnce(&mut egui::Ui) -> Vec<Action>,
 ) -> Vec<Action> {
-    egui::CollapsingHeader::new(title)
+    let r = egui::CollapsingHeader::new(title)
         .default_open(default_open)
-        .show(ui, add)
-        .body_returned
-        .unwrap_or_default()
+        .show(ui, add);
+    controls::mark(ui, format!("section:{title}"), r.header_response);
+    r.body_returned.unwrap_or_default()
 }

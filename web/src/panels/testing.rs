@@ -68,6 +68,33 @@ impl Harness {
         actions
     }
 
+    /// Runs a frame with `events`, then one without; returns the actions of both.
+    pub fn events(
+        &mut self,
+        events: Vec<Event>,
+        mut ui_fn: impl FnMut(&mut egui::Ui) -> Vec<Action>,
+    ) -> Vec<Action> {
+        let mut actions = self.frame(events, &mut ui_fn);
+        actions.extend(self.frame(Vec::new(), &mut ui_fn));
+        actions
+    }
+
+    /// A key press.
+    pub fn key(key: egui::Key) -> Event {
+        Event::Key {
+            key,
+            physical_key: None,
+            pressed: true,
+            repeat: false,
+            modifiers: Modifiers::NONE,
+        }
+    }
+
+    /// The harness's egui context (for the controls registry).
+    pub fn ctx(&self) -> &egui::Context {
+        &self.ctx
+    }
+
     /// The texts drawn in the last frame.
     pub fn texts(&self) -> Vec<String> {
         self.texts.iter().map(|(t, _)| t.clone()).collect()

@@ -1,5 +1,7 @@
-//! The top bar: connection, session and role, session time, and the mode buttons.
+//! The top bar: the mode buttons first (they never move), then the connection, the session
+//! time, the session and the role, each in a slot of fixed width.
 
+use super::controls::mark;
 use super::session::short_id;
 use crate::action::Action;
 use crate::model::Model;
@@ -14,11 +16,33 @@ const MODES: [Mode; 4] = [
     Mode::Soft,
 ];
 
+/// Width of the connection slot, points.
+const CONNECTION_W: f32 = 118.0;
+/// Width of the time slot, points (`t = 12345.67 s`).
+const TIME_W: f32 = 104.0;
+
 pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
     let mut actions = Vec::new();
     ui.horizontal(|ui| {
         ui.strong("vguide");
+        ui.separator();
+        let mode = model.state.as_ref().map(|s| s.mode);
+        ui.add_enabled_ui(model.controls_enabled() && mode.is_some(), |ui| {
+            for m in MODES {
+                let r = ui.selectable_label(mode == Some(m), m.as_str());
+                if mark(ui, format!("mode:{}", m.as_str()), r).clicked() && mode != Some(m) {
+                    actions.push(Action::Send(ClientMessage::Mode { mode: m }));
+                }
+            }
+        });
+        ui.separator();
         connection(ui, model);
+        ui.separator();
+        let time = model
+            .state
+            .as_ref()
+            .map_or("t = —".into(), |st| format!("t = {:.2} s", st.time_s));
+        fixed(ui, TIME_W, egui::Label::new(time));
         if let Some(id) = &model.session_id {
             ui.separator();
             ui.monospace(short_id(id));
@@ -28,33 +52,35 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
                 "observer (read-only)"
             });
         }
-        if let Some(st) = &model.state {
-            ui.separator();
-            ui.label(format!("t = {:.2} s", st.time_s));
-            ui.separator();
-            let mut mode = st.mode;
-            ui.add_enabled_ui(model.can_control, |ui| {
-                for m in MODES {
-                    if ui.selectable_value(&mut mode, m, m.as_str()).clicked() {
-                        actions.push(Action::Send(ClientMessage::Mode { mode: m }));
-                    }
-                }
-            });
-        }
     });
     actions
 }
 
+/// A widget in a slot of fixed width (left-aligned), so that what follows does not move.
+fn fixed(ui: &mut egui::Ui, width: f32, widget: impl egui::Widget) {
+    let h = ui.spacing().interact_size.y;
+    ui.allocate_ui_with_layout(
+        egui::vec2(width, h),
+        egui::Layout::left_to_right(egui::Align::Center),
+        |ui| {
+            ui.set_min_width(width);
+            ui.add(widget);
+        },
+    );
+}
+
 fn connection(ui: &mut egui::Ui, model: &Model) {
-    let (dot, text) = if model.connected {
+    let (dot, text) = if model.session_gone {
+        (Color32::from_rgb(200, 40, 40), "session gone")
+    } else if model.connected {
         (Color32::from_rgb(40, 180, 80), "connected")
     } else if model.session_id.is_some() {
         (Color32::from_rgb(220, 120, 30), "connecting…")
     } else {
         (Color32::GRAY, "no session")
     };
-    ui.colored_label(dot, "●");
-    ui.label(text);
+    let text = egui::RichText::new(format!("● {text}"));
+    fixed(ui, CONNECTION_W, egui::Label::new(text.color(dot)));
 }
 
 #[cfg(test)]
@@ -77,5 +103,22 @@ mod tests {
         observer.can_control = false;
         h.run(|ui| show(ui, &observer));
         assert!(h.click("guided", |ui| show(ui, &observer)).is_empty());
+    }
+
+    /// The new user: the mode tabs shifted when the time gained a digit.
+    #[test]
+    fn the_mode_buttons_do_not_move_when_the_time_or_the_connection_changes() {
+        let mut m = fixtures::operator();
+        let mut h = Harness::new();
+        h.run(|ui| show(ui, &m));
+        let before = crate::panels::controls::take(h.ctx());
+        m.state.as_mut().unwrap().time_s = 12345.67;
+        m.connected = false;
+        h.run(|ui| show(ui, &m));
+        let after = crate::panels::controls::take(h.ctx());
+        assert_eq!(before, after);
+        assert!(after.0.contains_key("mode:guided_translation"));
+        // Disconnected: the modes are off.
+        assert!(h.click("soft", |ui| show(ui, &m)).is_empty());
     }
 }

@@ -1,13 +1,14 @@
 //! The guide and its versions: the shown version, undo / redo, the gizmo's mode, and the
 //! version list with a revert button on each earlier version.
 
+use super::controls::mark;
 use crate::action::Action;
 use crate::model::Model;
 use crate::view3d::GizmoKind;
 use vguide_shared::protocol::{Change, GuideVersion, VersionSummary};
 
 /// Height of the version list, points.
-const LIST_HEIGHT: f32 = 140.0;
+const LIST_HEIGHT: f32 = 110.0;
 
 pub fn show(ui: &mut egui::Ui, model: &Model, gizmo_kind: GizmoKind) -> Vec<Action> {
     let Some(g) = &model.guide else {
@@ -15,21 +16,23 @@ pub fn show(ui: &mut egui::Ui, model: &Model, gizmo_kind: GizmoKind) -> Vec<Acti
         return Vec::new();
     };
     let mut actions = Vec::new();
-    ui.label(summary(&g.version));
-    let editable = model.can_control;
+    let text = summary(&g.version);
+    ui.add(egui::Label::new(&text).truncate()).on_hover_text(&text);
+    let editable = model.controls_enabled();
     ui.horizontal(|ui| {
-        let can_undo = editable && model.history.undo_target().is_some();
-        let can_redo = editable && model.history.redo_target().is_some();
-        if ui
-            .add_enabled(can_undo, egui::Button::new("↶ undo"))
-            .clicked()
-        {
+        let idle = editable && !model.history.busy();
+        let can_undo = idle && model.history.undo_target().is_some();
+        let can_redo = idle && model.history.redo_target().is_some();
+        let undo_hover = model
+            .history
+            .undo_target()
+            .map_or("nothing to undo".into(), |v| format!("back to v{v}"));
+        let r = ui.add_enabled(can_undo, egui::Button::new("↶ undo"));
+        if mark(ui, "undo", r.on_hover_text(undo_hover)).clicked() {
             actions.push(Action::Undo);
         }
-        if ui
-            .add_enabled(can_redo, egui::Button::new("↷ redo"))
-            .clicked()
-        {
+        let r = ui.add_enabled(can_redo, egui::Button::new("↷ redo"));
+        if mark(ui, "redo", r).clicked() {
             actions.push(Action::Redo);
         }
         ui.separator();
@@ -41,8 +44,11 @@ pub fn show(ui: &mut egui::Ui, model: &Model, gizmo_kind: GizmoKind) -> Vec<Acti
         }
     });
     let current = g.version.version;
+    // Always as high: new versions scroll in, they do not push the panels below down.
     egui::ScrollArea::vertical()
         .max_height(LIST_HEIGHT)
+        .min_scrolled_height(LIST_HEIGHT)
+        .auto_shrink([false, false])
         .id_salt("versions")
         .show(ui, |ui| {
             for vs in model.versions.iter().rev() {
@@ -79,10 +85,8 @@ fn version_row(
             ui.strong(label);
         } else {
             ui.label(label);
-            if ui
-                .add_enabled(editable, egui::Button::new("revert").small())
-                .clicked()
-            {
+            let r = ui.add_enabled(editable, egui::Button::new("revert").small());
+            if mark(ui, format!("revert:v{}", vs.version), r).clicked() {
                 action = Some(Action::RevertTo {
                     version: vs.version,
                 });
@@ -119,7 +123,6 @@ pub fn change_label(c: &Change) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::history::EditOrigin;
     use crate::model::fixtures;
     use crate::panels::testing::Harness;
     use vguide_shared::protocol::GuideSource;
@@ -153,7 +156,7 @@ mod tests {
         let mut h = Harness::new();
         h.run(ui_fn(&m));
         assert!(h.click("↶ undo", ui_fn(&m)).is_empty());
-        m.apply_edit(1, EditOrigin::User, fixtures::version(2, 0.01), 0.0);
+        m.apply_edit(fixtures::version(2, 0.01), 0.0);
         h.run(ui_fn(&m));
         assert_eq!(h.click("↶ undo", ui_fn(&m)), [Action::Undo]);
         assert!(h.texts().iter().any(|t| t == "v2 moved kp 1"));

@@ -1,15 +1,19 @@
-//! Pointer input on the 3D view: press (pick a key point, grab the tool, start an orbit or a
-//! pan), drag (orbit, pan, move the hand), release (deselect on a click, let go of the tool,
-//! commit a gizmo edit), Esc and the wheel. Plain Rust over a [`PointerInput`] snapshot, so
-//! it is unit-tested; the gizmo itself is in `gizmo.rs`.
+//! Pointer input on the 3D view: press (pick a key point, grab the tool or one of its
+//! rotation rings, start an orbit or a pan), drag (orbit, pan, move or turn the hand), release
+//! (deselect on a click, let go of the tool, commit a gizmo edit), Esc and the wheel. Plain
+//! Rust over a [`PointerInput`] snapshot, so it is unit-tested; the gizmo itself is in
+//! `gizmo.rs`.
 
 use super::View3d;
 use super::picking::{Pick, pick};
-use super::tool_drag::{self, HandGrab};
+use super::rotate_handle::RotateGrab;
+use super::tool_drag::{self, Constraint, HandGrab};
 use crate::action::Action;
 use crate::model::Model;
+use nalgebra::Vector3;
 use vguide_shared::KeyPoint;
 use vguide_shared::protocol::{ClientMessage, HandPose};
+use vguide_shared::quat;
 
 /// Hand poses are sent at most this often, s (the WebSocket's rate limit is 200 messages/s).
 const HAND_PERIOD_S: f64 = 1.0 / 60.0;
@@ -25,6 +29,8 @@ pub enum Drag {
     Pan,
     /// The tool: the operator's hand follows the cursor.
     Hand(HandGrab),
+    /// A rotation ring of the tool: the hand turns about its axis.
+    Rotate(RotateGrab),
     /// The gizmo of the selected key point.
     Gizmo,
 }
@@ -37,6 +43,7 @@ impl Drag {
             Self::Orbit => "orbit",
             Self::Pan => "pan",
             Self::Hand(_) => "hand",
+            Self::Rotate(_) => "rotate",
             Self::Gizmo => "gizmo",
         }
     }
@@ -58,6 +65,8 @@ pub struct PointerInput {
     /// Pointer motion since the last frame, points.
     pub delta: (f32, f32),
     pub shift: bool,
+    /// Ctrl, alt or ⌘ (the horizontal-plane constraint of a tool drag).
+    pub ctrl_or_alt: bool,
     pub escape: bool,
     /// Smoothed wheel scroll, points.
     pub scroll_y: f32,
@@ -68,6 +77,7 @@ impl PointerInput {
     pub fn read(ui: &egui::Ui, response: &egui::Response) -> Self {
         ui.ctx().input(|i| {
             let p = &i.pointer;
+            let m = i.modifiers;
             Self {
                 pos: p.hover_pos().or(p.interact_pos()).map(|q| (q.x, q.y)),
                 hovered: response.hovered(),
@@ -77,7 +87,8 @@ impl PointerInput {
                 secondary_pressed: p.secondary_pressed(),
                 any_down: p.any_down(),
                 delta: (p.delta().x, p.delta().y),
-                shift: i.modifiers.shift,
+                shift: m.shift,
+                ctrl_or_alt: m.ctrl || m.alt || m.command || m.mac_cmd,
                 escape: i.key_pressed(egui::Key::Escape),
                 scroll_y: i.smooth_scroll_delta.y,
             }
@@ -131,17 +142,40 @@ impl View3d {
 
     fn press(&mut self, input: &PointerInput, model: &Model, actions: &mut Vec<Action>) {
         let p = input.pos.unwrap_or((0.0, 0.0));
-        match pick(p, &self.key_points_px, self.tool_px, model.can_control) {
-            Pick::KeyPoint(i) => {
+        let control = model.controls_enabled();
+        let tool = model.state.as_ref().map(|s| s.tool);
+        let ring = self.rings.as_ref().filter(|_| control).and_then(|r| r.pick(p));
+        match pick(p, &self.key_points_px, self.tool_px, control) {
+            Pick::Tool => {
+                if let Some(tool) = tool {
+                    let c = Constraint::from_modifiers(input.shift, input.ctrl_or_alt);
+                    let grab =
+                        tool_drag::grab(&self.camera, &self.viewport(), tool.p(), p, c, tool.orientation);
+                    self.last_hand_m = Some(tool.p());
+                    // The first hand pose goes out in this frame.
+                    self.last_hand_sent_s = f64::NEG_INFINITY;
+                    self.drag = Drag::Hand(grab);
+                }
+            }
+            Pick::KeyPoint(i)
+                if ring.is_none_or(|(_, d)| {
+                    let k = self.key_points_px[i];
+                    (k.0 - p.0).hypot(k.1 - p.1) <= d
+                }) =>
+            {
                 self.editing = None;
                 actions.push(Action::Select(Some(i)));
             }
-            Pick::Tool => {
-                let tool_m = model.state.as_ref().map(|s| s.tool.p());
-                if let (Some(tool_m), Some(tool_px)) = (tool_m, self.tool_px) {
-                    let grab = tool_drag::grab(&self.camera, &self.viewport(), tool_m, tool_px);
-                    self.drag = Drag::Hand(grab);
+            _ if ring.is_some() => {
+                if let (Some((i, _)), Some(rings), Some(tool)) = (ring, &self.rings, tool) {
+                    let grab = RotateGrab::new(&self.camera, rings, i, &tool, p);
+                    self.last_hand_sent_s = f64::NEG_INFINITY;
+                    self.drag = Drag::Rotate(grab);
                 }
+            }
+            Pick::KeyPoint(i) => {
+                self.editing = None;
+                actions.push(Action::Select(Some(i)));
             }
             Pick::Background if input.shift => self.drag = Drag::Pan,
             Pick::Background => {
@@ -151,27 +185,52 @@ impl View3d {
         }
     }
 
+    /// Sends the hand pose unless one went out less than [`HAND_PERIOD_S`] ago.
+    fn send_hand(
+        &mut self,
+        now_s: f64,
+        position: Vector3<f64>,
+        orientation: [f64; 4],
+        actions: &mut Vec<Action>,
+    ) {
+        if now_s - self.last_hand_sent_s > HAND_PERIOD_S {
+            self.last_hand_sent_s = now_s;
+            self.last_hand_m = Some(position);
+            actions.push(Action::Send(ClientMessage::Hand {
+                hand_pose: HandPose {
+                    position: position.into(),
+                    orientation: Some(orientation),
+                },
+            }));
+        }
+    }
+
     /// Follows a drag in progress.
     fn follow(&mut self, input: &PointerInput, now_s: f64, actions: &mut Vec<Action>) {
         let (dx, dy) = input.delta;
         match self.drag {
             Drag::Orbit if input.primary_down => self.camera.orbit(dx, dy),
             Drag::Pan if input.any_down => self.camera.pan(dx, dy, self.rect.height()),
-            Drag::Hand(grab) if input.primary_down => {
-                let hand = input.pos.and_then(|p| {
-                    tool_drag::hand_position(&self.camera, &self.viewport(), &grab, p)
-                });
-                if let Some(hand_m) = hand
-                    && now_s - self.last_hand_sent_s > HAND_PERIOD_S
-                {
-                    self.last_hand_sent_s = now_s;
-                    actions.push(Action::Send(ClientMessage::Hand {
-                        hand_pose: HandPose {
-                            position: hand_m.into(),
-                            orientation: None,
-                        },
-                    }));
+            Drag::Hand(mut grab) if input.primary_down => {
+                let Some(pos) = input.pos else { return };
+                let wanted = Constraint::from_modifiers(input.shift, input.ctrl_or_alt);
+                if wanted != grab.constraint {
+                    // A modifier was pressed or released: continue from where the hand is.
+                    let at = self.last_hand_m.unwrap_or(grab.anchor_m);
+                    grab = tool_drag::grab(&self.camera, &self.viewport(), at, pos, wanted, grab.orientation);
+                    self.drag = Drag::Hand(grab);
                 }
+                if let Some(hand_m) =
+                    tool_drag::hand_position(&self.camera, &self.viewport(), &grab, pos)
+                {
+                    self.send_hand(now_s, hand_m, grab.orientation, actions);
+                }
+            }
+            Drag::Rotate(mut grab) if input.primary_down => {
+                let Some(pos) = input.pos else { return };
+                let q = grab.follow(pos);
+                self.drag = Drag::Rotate(grab);
+                self.send_hand(now_s, grab.start.p(), quat::to_wxyz(&q), actions);
             }
             _ => {}
         }
@@ -187,7 +246,10 @@ impl View3d {
                     self.deselect(actions);
                 }
             }
-            Drag::Hand(_) => actions.push(Action::Send(ClientMessage::Release)),
+            Drag::Hand(_) | Drag::Rotate(_) => {
+                self.last_hand_m = None;
+                actions.push(Action::Send(ClientMessage::Release));
+            }
             Drag::Gizmo => {
                 if let Some((index, key_point)) = self.editing.take() {
                     actions.push(Action::MoveKeyPoint { index, key_point });
@@ -338,5 +400,72 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(v.handle_input(&esc, false, &m, 0.1), [Action::Select(None)]);
+    }
+
+    #[test]
+    fn modifiers_constrain_the_hand_and_switching_them_mid_drag_does_not_jump() {
+        let m = fixtures::operator();
+        let mut v = view(&m);
+        let tool = v.tool_px.unwrap();
+        let hand_at = |a: &[Action]| match a {
+            [Action::Send(ClientMessage::Hand { hand_pose })] => {
+                assert_eq!(hand_pose.orientation, Some([0.0, 1.0, 0.0, 0.0]));
+                Vector3::from(hand_pose.position)
+            }
+            _ => panic!("{a:?}"),
+        };
+        let shift = |i: PointerInput| PointerInput { shift: true, ..i };
+        let ctrl = |i: PointerInput| PointerInput {
+            ctrl_or_alt: true,
+            ..i
+        };
+        let p0 = hand_at(&v.handle_input(&shift(press(tool)), false, &m, 1.0));
+        let to = (tool.0 + 30.0, tool.1 - 50.0);
+        let up = hand_at(&v.handle_input(&shift(held(to, (30.0, -50.0))), false, &m, 1.1));
+        assert!((up.x - p0.x).abs() < 1e-9 && (up.y - p0.y).abs() < 1e-9 && up.z > p0.z + 0.01);
+        // Ctrl from here: the same cursor position keeps the hand where it is, then it moves
+        // at that height.
+        let same = hand_at(&v.handle_input(&ctrl(held(to, (0.0, 0.0))), false, &m, 1.2));
+        assert!((same - up).norm() < 1e-9, "{same} vs {up}");
+        let to2 = (to.0 + 40.0, to.1 + 20.0);
+        let across = hand_at(&v.handle_input(&ctrl(held(to2, (40.0, 20.0))), false, &m, 1.3));
+        assert!((across.z - up.z).abs() < 1e-9 && (across - up).norm() > 0.02);
+        assert_eq!(v.hand_constraint(), Some(Constraint::Horizontal));
+        let a = v.handle_input(&released(to2), false, &m, 1.4);
+        assert_eq!(a, [Action::Send(ClientMessage::Release)]);
+        assert_eq!(v.hand_constraint(), None);
+    }
+
+    #[test]
+    fn a_ring_drag_turns_the_hand_about_the_tool_axis_and_holds_its_position() {
+        let m = fixtures::operator();
+        let mut v = view(&m);
+        let rings = v.rings.clone().expect("rings around the tool");
+        let grab = rings.rings[0].grab_px;
+        // The press takes hold of the tool as it is.
+        let a = v.handle_input(&press(grab), false, &m, 1.0);
+        let [Action::Send(ClientMessage::Hand { hand_pose })] = a.as_slice() else {
+            panic!("{a:?}");
+        };
+        assert_eq!(hand_pose.orientation, Some([0.0, 1.0, 0.0, 0.0]));
+        assert_eq!(v.drag.name(), "rotate");
+        let c = rings.center_px;
+        let (gx, gy) = (grab.0 - c.0, grab.1 - c.1);
+        // A quarter turn around the centre on screen.
+        let to = (c.0 - gy * 2.0, c.1 + gx * 2.0);
+        let a = v.handle_input(&held(to, (0.0, 0.0)), false, &m, 1.1);
+        let [Action::Send(ClientMessage::Hand { hand_pose })] = a.as_slice() else {
+            panic!("{a:?}");
+        };
+        assert_eq!(hand_pose.position, [0.45, 0.1, 0.3]);
+        let q = quat::from_wxyz(hand_pose.orientation.unwrap());
+        let turned = quat::angle_between(&q, &quat::from_wxyz([0.0, 1.0, 0.0, 0.0]));
+        assert!((turned.to_degrees() - 90.0).abs() < 0.5, "{}", turned.to_degrees());
+        let a = v.handle_input(&released(to), false, &m, 1.2);
+        assert_eq!(a, [Action::Send(ClientMessage::Release)]);
+        // Observers have no rings.
+        let mut observer = fixtures::operator();
+        observer.can_control = false;
+        assert!(view(&observer).rings.is_none());
     }
 }

@@ -1,7 +1,9 @@
 //! The 3D view: the scene (`paint.rs`, drawn by `render.rs`), what the pointer does on it
-//! (`interaction.rs`: camera, picking, tool drag; `gizmo.rs`: the key point gizmo) and the
-//! 2D overlays on top (`overlays.rs`). Like the panels, it draws the model and returns
-//! actions; only its own interaction state (camera, drag, gizmo) changes while drawing.
+//! (`interaction.rs`: camera, picking, tool drag and its constraints in `tool_drag.rs`, the
+//! hand's rotation rings in `rotate_handle.rs`; `gizmo.rs`: the key point gizmo), the
+//! toolbar above it (view buttons, the TCP readout: `toolbar.rs`) and the 2D overlays on top
+//! (`overlays.rs`). Like the panels, it draws the model and returns actions; only its own
+//! interaction state (camera, drag, gizmo) changes while drawing.
 
 #[cfg(target_arch = "wasm32")]
 mod gizmo;
@@ -10,12 +12,17 @@ pub mod overlays;
 #[cfg(target_arch = "wasm32")]
 mod paint;
 pub mod picking;
+pub mod rotate_handle;
 pub mod tool_drag;
+pub mod toolbar;
 
 pub use interaction::{Drag, PointerInput};
 
 use crate::camera::{OrbitCamera, Viewport};
 use crate::model::Model;
+use nalgebra::Vector3;
+use rotate_handle::Rings;
+use tool_drag::Constraint;
 use vguide_shared::KeyPoint;
 
 /// What the gizmo does to the selected key point.
@@ -38,6 +45,14 @@ pub struct View3d {
     /// Screen positions of the shown key points and the tool, points (this frame's).
     pub key_points_px: Vec<(f32, f32)>,
     pub tool_px: Option<(f32, f32)>,
+    /// The rotation rings around the tool (operators, no key point selected).
+    pub rings: Option<Rings>,
+    /// Screen positions of the scenario's reference path, points (this frame's).
+    pub reference_px: Vec<(f32, f32)>,
+    /// The hand's last position sent during a drag, world, m.
+    last_hand_m: Option<Vector3<f64>>,
+    /// Key point labels drawn in the last frame (the rest were too close to others).
+    pub labels_drawn: usize,
     /// Where the view is on screen, points.
     rect: egui::Rect,
     /// The gizmo was updated, and is drawn, this frame.
@@ -61,6 +76,10 @@ impl Default for View3d {
             press_pos: None,
             key_points_px: Vec::new(),
             tool_px: None,
+            rings: None,
+            reference_px: Vec::new(),
+            last_hand_m: None,
+            labels_drawn: 0,
             rect: egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(1.0, 1.0)),
             #[cfg(target_arch = "wasm32")]
             gizmo_shown: false,
@@ -77,15 +96,49 @@ impl View3d {
         self.rect = rect;
     }
 
+    /// Where the view is on screen, points.
+    pub fn rect(&self) -> egui::Rect {
+        self.rect
+    }
+
     /// The camera's viewport (the view's rectangle).
     pub fn viewport(&self) -> Viewport {
         viewport(self.rect)
     }
 
-    /// Projects the key points and the tool for picking (and the test hooks).
+    /// Projects the key points, the tool, its rotation rings and the reference path for
+    /// picking, the overlays and the test hooks.
     pub fn locate(&mut self, model: &Model) {
-        (self.key_points_px, self.tool_px) =
-            picking::screen_points(&self.camera, &self.viewport(), model);
+        let vp = self.viewport();
+        (self.key_points_px, self.tool_px) = picking::screen_points(&self.camera, &vp, model);
+        self.rings = match (&model.state, model.selected) {
+            (Some(st), None) if model.controls_enabled() => {
+                rotate_handle::rings(&self.camera, &vp, &st.tool, &self.key_points_px)
+            }
+            _ => None,
+        };
+        self.reference_px = model.scenario.as_ref().map_or_else(Vec::new, |s| {
+            s.reference
+                .iter()
+                .filter_map(|r| self.camera.project(&Vector3::from(r.position), &vp))
+                .collect()
+        });
+    }
+
+    /// The constraint of the tool drag in progress.
+    pub fn hand_constraint(&self) -> Option<Constraint> {
+        match self.drag {
+            Drag::Hand(g) => Some(g.constraint),
+            _ => None,
+        }
+    }
+
+    /// The ring being dragged and the angle turned so far, rad.
+    pub fn rotating(&self) -> Option<(usize, f64)> {
+        match self.drag {
+            Drag::Rotate(g) => Some((g.ring, g.angle_rad())),
+            _ => None,
+        }
     }
 }
 
@@ -112,7 +165,9 @@ impl View3d {
         let input = PointerInput::read(ui, &response);
         self.locate(model);
         let mut actions = Vec::new();
-        let gizmo_on = model.selected_key_point().filter(|_| model.can_control);
+        let gizmo_on = model
+            .selected_key_point()
+            .filter(|_| model.controls_enabled());
         self.gizmo_shown = gizmo_on.is_some();
         let mut gizmo_hot = false;
         if let Some((i, kp)) = gizmo_on {
@@ -142,12 +197,21 @@ impl View3d {
         let rect = self.rect;
         let now_s = ui.ctx().input(|i| i.time);
         self.triangles = paint::scene(ui, rect, &self.camera, model, now_s, scene_visible);
+        let hover = ui.ctx().pointer_hover_pos().map(|p| (p.x, p.y));
         let overlays = overlays::Overlays {
             key_points_px: &self.key_points_px,
+            selected: model.selected,
             gizmo: self.gizmo_shown.then(|| self.gizmo.mesh()),
+            rings: self.rings.as_ref(),
+            hot_ring: self
+                .rotating()
+                .map(|(i, _)| i)
+                .or_else(|| self.rings.as_ref().and_then(|r| hover.and_then(|p| r.pick(p)).map(|(i, _)| i))),
+            rotating: self.rotating(),
             preview_error: model.preview.as_ref().and_then(|p| p.error.as_deref()),
-            connection_lost: !model.connected && model.session_id.is_some(),
+            connection_lost: !model.connected && model.session_id.is_some() && !model.session_gone,
+            hints: overlays::hints(model, self.drag),
         };
-        overlays::draw(&ui.painter_at(rect), rect, overlays);
+        self.labels_drawn = overlays::draw(&ui.painter_at(rect), rect, overlays);
     }
 }
