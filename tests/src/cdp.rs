@@ -288,6 +288,55 @@ impl Page {
         Ok(())
     }
 
+    /// A real mouse event with modifier keys held (CDP bits: 1 alt, 2 ctrl, 4 meta, 8 shift).
+    pub async fn mouse_with(
+        &self,
+        kind: &str,
+        x: f64,
+        y: f64,
+        pressed: bool,
+        modifiers: u32,
+    ) -> Result<()> {
+        self.call(
+            "Input.dispatchMouseEvent",
+            json!({
+                "type": kind, "x": x, "y": y, "button": "left",
+                "buttons": if pressed { 1 } else { 0 }, "clickCount": 1,
+                "modifiers": modifiers,
+            }),
+        )
+        .await?;
+        Ok(())
+    }
+
+    /// A mouse wheel turn at (x, y), CSS px (negative `delta_y`: away from the user, zoom in).
+    pub async fn wheel(&self, x: f64, y: f64, delta_y: f64) -> Result<()> {
+        self.call(
+            "Input.dispatchMouseEvent",
+            json!({ "type": "mouseWheel", "x": x, "y": y, "deltaX": 0, "deltaY": delta_y }),
+        )
+        .await?;
+        Ok(())
+    }
+
+    /// Presses and releases a key (`key` as in `KeyboardEvent.key`, e.g. `" "`, `"Enter"`),
+    /// with `modifiers` held (the CDP bits of [`Self::mouse_with`]).
+    pub async fn key(&self, key: &str, code: &str, key_code: u32, modifiers: u32) -> Result<()> {
+        let text = if key.chars().count() == 1 { key } else { "" };
+        for kind in ["keyDown", "keyUp"] {
+            let mut p = json!({
+                "type": kind, "key": key, "code": code, "modifiers": modifiers,
+                "windowsVirtualKeyCode": key_code, "nativeVirtualKeyCode": key_code,
+            });
+            if kind == "keyDown" && !text.is_empty() {
+                p["text"] = json!(text);
+            }
+            self.call("Input.dispatchKeyEvent", p).await?;
+            tokio::time::sleep(Duration::from_millis(30)).await;
+        }
+        Ok(())
+    }
+
     /// Press at `from`, move in `steps` to `to` (`pause` between moves), release.
     pub async fn drag(
         &self,
