@@ -315,6 +315,16 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     )
     .await?;
 
+    // Where the controls are before anything is recorded (issue 11 item 6: they must not
+    // move under the pointer).
+    let fixed = ["record", "sample", "finish", "mode:free", "mode:soft", "view:top"];
+    let mut before = Vec::new();
+    for name in fixed {
+        control(&page, name).await?;
+        before.push(status(&page).await?["controls"][name].clone());
+    }
+    let view_before = status(&page).await?["view_rect"].clone();
+
     // ---- Phase 1: key points in `free`.
     // Down to the path's height, from the front (shift: the hand moves on the vertical).
     click(&page, "view:front").await?;
@@ -413,6 +423,11 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
         }
     }
     save_shot(&page, "contour-phase1").await?;
+    let st = status(&page).await?;
+    for (name, was) in fixed.iter().zip(&before) {
+        assert_eq!(&st["controls"][name], was, "{name} moved after recording");
+    }
+    assert_eq!(st["view_rect"], view_before, "the side panel changed width");
     page.mouse_with("mouseReleased", at.0, at.1, false, CTRL)
         .await?;
     page.wait_for("vguideStatus.drag === 'none'", Duration::from_secs(10))
@@ -537,6 +552,11 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     eprintln!("CONTOUR refined: {} (change {})", line(&m3), g3["change"]);
     tokio::time::sleep(Duration::from_millis(500)).await;
     save_shot(&page, "contour-result").await?;
+    let st = status(&page).await?;
+    for (name, was) in fixed.iter().zip(&before) {
+        assert_eq!(&st["controls"][name], was, "{name} moved");
+    }
+    assert_eq!(st["view_rect"], view_before, "the side panel changed width");
 
     let d_rmse_mm = num(&m3, "d_rmse_m") * 1e3;
     let delta_rmse_deg = num(&m3, "delta_rmse_rad").to_degrees();
