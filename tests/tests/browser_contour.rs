@@ -114,7 +114,10 @@ async fn save_shot(page: &Page, name: &str) -> anyhow::Result<()> {
     let dir = workspace().join("docs/img");
     std::fs::create_dir_all(&dir)?;
     std::fs::write(dir.join(format!("{name}.png")), &png)?;
-    eprintln!("CONTOUR screenshot docs/img/{name}.png: {} KB", png.len() / 1024);
+    eprintln!(
+        "CONTOUR screenshot docs/img/{name}.png: {} KB",
+        png.len() / 1024
+    );
     assert!(
         png.len() < SHOT_MAX_BYTES,
         "{name}.png is {} KB",
@@ -178,9 +181,11 @@ async fn grab_tool(page: &Page, mods: u32) -> anyhow::Result<(f64, f64)> {
             })
             .unwrap_or(tool)
     };
-    page.mouse_with("mouseMoved", at.0, at.1, false, mods).await?;
+    page.mouse_with("mouseMoved", at.0, at.1, false, mods)
+        .await?;
     tokio::time::sleep(Duration::from_millis(150)).await;
-    page.mouse_with("mousePressed", at.0, at.1, true, mods).await?;
+    page.mouse_with("mousePressed", at.0, at.1, true, mods)
+        .await?;
     page.wait_for("vguideStatus.drag === 'hand'", Duration::from_secs(10))
         .await?;
     Ok(at)
@@ -229,9 +234,7 @@ async fn turn_ring(page: &Page, ring: usize, angle_deg: f64, record: bool) -> an
         page.mouse("mouseMoved", at(target).0, at(target).1, true)
             .await?;
         page.wait_for(
-            &format!(
-                "Math.abs(vguideStatus.rotating_deg - ({angle_deg})) < 0.5"
-            ),
+            &format!("Math.abs(vguideStatus.rotating_deg - ({angle_deg})) < 0.5"),
             Duration::from_secs(10),
         )
         .await?;
@@ -317,7 +320,14 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
 
     // Where the controls are before anything is recorded (issue 11 item 6: they must not
     // move under the pointer).
-    let fixed = ["record", "sample", "finish", "mode:free", "mode:soft", "view:top"];
+    let fixed = [
+        "record",
+        "sample",
+        "finish",
+        "mode:free",
+        "mode:soft",
+        "view:top",
+    ];
     let mut before = Vec::new();
     for name in fixed {
         control(&page, name).await?;
@@ -332,9 +342,11 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     let dz0 = num(&st, "reference_dz_mm");
     eprintln!("CONTOUR start: {dz0:.1} mm above the path");
     let mut at = pt(&st["tool_px"]);
-    page.mouse_with("mouseMoved", at.0, at.1, false, SHIFT).await?;
+    page.mouse_with("mouseMoved", at.0, at.1, false, SHIFT)
+        .await?;
     tokio::time::sleep(Duration::from_millis(150)).await;
-    page.mouse_with("mousePressed", at.0, at.1, true, SHIFT).await?;
+    page.mouse_with("mousePressed", at.0, at.1, true, SHIFT)
+        .await?;
     page.wait_for("vguideStatus.drag === 'hand'", Duration::from_secs(10))
         .await?;
     // Screen scale from the tool's size on screen: move 20 px, see how far the TCP went.
@@ -439,7 +451,9 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     )
     .await?;
     let state = s.state().await?;
-    let gid = state["guide"]["id"].as_i64().expect("a guide after phase 1");
+    let gid = state["guide"]["id"]
+        .as_i64()
+        .expect("a guide after phase 1");
     let g1 = api.get(&format!("/api/v1/guides/{gid}")).await?.json;
     let m1 = metrics(&api, gid, g1["version"].as_u64().unwrap_or(1)).await?;
     eprintln!("CONTOUR phase 1: {}", line(&m1));
@@ -471,7 +485,9 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
         for round in 0..2 {
             let st = frames(&page, 2).await?;
             let err = num(&st, "rule_error_deg");
-            if err < 1.5 {
+            // A second round only to fix what the first left (the wrist is free between
+            // the sweeps, and the sweeps are computed from where they start).
+            if err < if round == 0 { 1.5 } else { 3.0 } {
                 break;
             }
             let sweeps = ring_sweeps(&quat(&st["tool_q"]), &quat(&st["rule_q"]));

@@ -304,7 +304,11 @@ mod tests {
         let a = cam.project(&cam.target, &vp).unwrap();
         let b = cam.project(&(cam.target + right), &vp).unwrap();
         let px = (b.0 - a.0).hypot(b.1 - a.1) as f64;
-        assert!((px - ppm * 0.01).abs() < 0.05 * px, "{px} vs {}", ppm * 0.01);
+        assert!(
+            (px - ppm * 0.01).abs() < 0.05 * px,
+            "{px} vs {}",
+            ppm * 0.01
+        );
     }
 
     #[test]

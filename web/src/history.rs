@@ -79,9 +79,10 @@ impl History {
         let origin = match self.pending {
             Some(p)
                 if p.from == from
-                    && new.change == (Change::Reverted {
-                        to_version: p.target,
-                    }) =>
+                    && new.change
+                        == (Change::Reverted {
+                            to_version: p.target,
+                        }) =>
             {
                 self.pending = None;
                 p.origin

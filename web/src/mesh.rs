@@ -262,7 +262,13 @@ impl Mesh {
     }
 
     /// A flat disc of `radius` in the horizontal plane at `center` (unlit), e.g. a shadow.
-    pub fn add_disc(&mut self, center: &Vector3<f64>, radius: f64, color: [f32; 4], segments: usize) {
+    pub fn add_disc(
+        &mut self,
+        center: &Vector3<f64>,
+        radius: f64,
+        color: [f32; 4],
+        segments: usize,
+    ) {
         let c = self.base();
         self.push(*center, Vector3::zeros(), color);
         for k in 0..=segments {
@@ -399,9 +405,15 @@ mod tests {
         let c = m.vertices.iter().fold(Vector3::zeros(), |acc, v| {
             acc + Vector3::new(v.position[0], v.position[1], v.position[2]).cast::<f64>()
         }) / n;
-        assert!((c - Vector3::new(0.5, 0.1, 0.09)).norm() < 1e-6, "centre {c}");
+        assert!(
+            (c - Vector3::new(0.5, 0.1, 0.09)).norm() < 1e-6,
+            "centre {c}"
+        );
         let zs: Vec<f32> = m.vertices.iter().map(|v| v.position[2]).collect();
-        assert!(zs.iter().all(|z| (z - 0.08).abs() < 1e-6 || (z - 0.10).abs() < 1e-6));
+        assert!(
+            zs.iter()
+                .all(|z| (z - 0.08).abs() < 1e-6 || (z - 0.10).abs() < 1e-6)
+        );
     }
 
     #[test]

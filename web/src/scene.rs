@@ -285,8 +285,14 @@ mod tests {
         assert!(!line.is_empty());
         let zs = line.iter().map(|p| p.z);
         let (lo, hi) = zs.fold((f64::INFINITY, 0.0f64), |(a, b), z| (a.min(z), b.max(z)));
-        assert!((lo - 0.1).abs() < 1e-3 && (hi - 0.3).abs() < 1e-3, "{lo} {hi}");
-        assert!(line.iter().all(|p| (p.x - 0.45).abs() < 0.003 && (p.y - 0.1).abs() < 0.003));
+        assert!(
+            (lo - 0.1).abs() < 1e-3 && (hi - 0.3).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        assert!(
+            line.iter()
+                .all(|p| (p.x - 0.45).abs() < 0.003 && (p.y - 0.1).abs() < 0.003)
+        );
         let shadow = coloured(&sc.transparent, SHADOW_COLOR);
         assert!(shadow.iter().all(|p| (p.z - 0.1008).abs() < 1e-6));
         // The part's side hangs from the path down to the board.

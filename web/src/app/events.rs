@@ -93,7 +93,11 @@ impl AppState {
                 match origin {
                     EditOrigin::Undo | EditOrigin::Redo => {
                         self.model.history.failed();
-                        let what = if origin == EditOrigin::Undo { "undo" } else { "redo" };
+                        let what = if origin == EditOrigin::Undo {
+                            "undo"
+                        } else {
+                            "redo"
+                        };
                         self.model.alert(
                             AlertLevel::Error,
                             format!("{what} refused ({}): {}", f.status, f.message),

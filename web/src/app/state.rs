@@ -93,9 +93,7 @@ impl AppState {
     /// The session (and operator token) to open a source for, while there is none.
     pub fn wants_source(&self) -> Option<(&str, Option<&str>)> {
         match (&self.source, &self.model.session_id) {
-            (None, Some(id)) if !self.model.session_gone => {
-                Some((id, self.model.token.as_deref()))
-            }
+            (None, Some(id)) if !self.model.session_gone => Some((id, self.model.token.as_deref())),
             _ => None,
         }
     }

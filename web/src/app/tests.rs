@@ -45,7 +45,8 @@ fn edit_reply(from: u32, origin: EditOrigin, v: GuideVersion) -> Reply {
     }
 }
 
-const STALE: &str = r#"{"error":{"code":"stale_version","message":"base_version is not the latest"}}"#;
+const STALE: &str =
+    r#"{"error":{"code":"stale_version","message":"base_version is not the latest"}}"#;
 
 #[test]
 fn without_a_session_the_sessions_are_listed_and_a_source_is_wanted_once_one_is_picked() {
@@ -137,9 +138,11 @@ fn edits_undo_and_redo_revert_and_a_refused_edit_drops_the_preview() {
     );
     // The WebSocket's event for the undo arrives before the REST answer.
     let undone = version(3, Change::Reverted { to_version: 1 });
-    src.events.borrow_mut().push(SourceEvent::Message(ServerMessage::GuideChanged {
-        guide: Some(undone.clone()),
-    }));
+    src.events
+        .borrow_mut()
+        .push(SourceEvent::Message(ServerMessage::GuideChanged {
+            guide: Some(undone.clone()),
+        }));
     rec.replies
         .borrow_mut()
         .push(edit_reply(2, EditOrigin::Undo, undone));
@@ -207,9 +210,11 @@ fn undo_goes_back_over_teaching_finishes_and_a_refused_undo_keeps_its_target() {
             alpha_2: 3.0,
         },
     );
-    src.events.borrow_mut().push(SourceEvent::Message(ServerMessage::GuideChanged {
-        guide: Some(refined),
-    }));
+    src.events
+        .borrow_mut()
+        .push(SourceEvent::Message(ServerMessage::GuideChanged {
+            guide: Some(refined),
+        }));
     state.update(2.0, 0.0);
     rec.take();
     state.apply(Action::Undo);
@@ -229,7 +234,15 @@ fn undo_goes_back_over_teaching_finishes_and_a_refused_undo_keeps_its_target() {
     state.update(3.0, 0.0);
     assert_eq!(state.model.history.undo_target(), Some(2));
     assert!(!state.model.history.busy());
-    assert!(state.model.alert.as_ref().unwrap().text.starts_with("undo refused (409)"));
+    assert!(
+        state
+            .model
+            .alert
+            .as_ref()
+            .unwrap()
+            .text
+            .starts_with("undo refused (409)")
+    );
     state.apply(Action::Undo);
     assert_eq!(
         rec.take(),
@@ -281,7 +294,9 @@ fn a_stale_edit_is_reapplied_on_the_latest_version_or_the_conflict_is_explained(
     let alert = state.model.alert.clone().unwrap();
     assert_eq!(alert.level, AlertLevel::Info);
     assert!(
-        alert.text.starts_with("v1 had been replaced by v2 (moved kp 0)"),
+        alert
+            .text
+            .starts_with("v1 had been replaced by v2 (moved kp 0)"),
         "{}",
         alert.text
     );
@@ -319,13 +334,11 @@ fn a_gone_session_stops_reconnecting_and_a_new_one_on_its_guide_goes_in_the_url(
     assert!(!state.model.controls_enabled());
     assert_eq!(rec.take(), ["Get /api/v1/sessions/s"]);
     // The server is down: it is asked again later.
-    rec.replies
-        .borrow_mut()
-        .push(Reply {
-            call: Call::SessionCheck,
-            status: 0,
-            body: Err("connection refused".into()),
-        });
+    rec.replies.borrow_mut().push(Reply {
+        call: Call::SessionCheck,
+        status: 0,
+        body: Err("connection refused".into()),
+    });
     state.update(11.0, 0.0);
     assert!(state.model.server_unreachable && !state.model.session_gone);
     assert!(rec.take().is_empty());
@@ -338,7 +351,10 @@ fn a_gone_session_stops_reconnecting_and_a_new_one_on_its_guide_goes_in_the_url(
     ));
     state.update(12.5, 0.0);
     assert!(state.model.session_gone);
-    assert!(state.wants_source().is_none(), "no reconnecting to a gone session");
+    assert!(
+        state.wants_source().is_none(),
+        "no reconnecting to a gone session"
+    );
     let st = state.status(&FrameTiming::default(), 0.0);
     assert!(st.session_gone && !st.controls_enabled);
     state.update(20.0, 0.0);

@@ -167,10 +167,12 @@ impl eframe::App for App {
                         .order(egui::Order::Foreground)
                         .fixed_pos(r.center() - egui::vec2(NOTICE_W / 2.0, 60.0))
                         .show(&ctx, |ui| {
-                            egui::Frame::popup(ui.style()).inner_margin(14.0).show(ui, |ui| {
-                                ui.set_max_width(NOTICE_W);
-                                actions.extend(panels::session::gone(ui, &st.model));
-                            });
+                            egui::Frame::popup(ui.style())
+                                .inner_margin(14.0)
+                                .show(ui, |ui| {
+                                    ui.set_max_width(NOTICE_W);
+                                    actions.extend(panels::session::gone(ui, &st.model));
+                                });
                         });
                 }
                 st.apply_all(std::mem::take(&mut actions));

@@ -11,8 +11,14 @@ use egui::Color32;
 pub fn show(ui: &mut egui::Ui, alert: &Alert) -> Vec<Action> {
     let mut actions = Vec::new();
     let (fill, stroke) = match alert.level {
-        AlertLevel::Error => (Color32::from_rgb(255, 232, 228), Color32::from_rgb(200, 50, 40)),
-        AlertLevel::Info => (Color32::from_rgb(232, 242, 255), Color32::from_rgb(50, 100, 200)),
+        AlertLevel::Error => (
+            Color32::from_rgb(255, 232, 228),
+            Color32::from_rgb(200, 50, 40),
+        ),
+        AlertLevel::Info => (
+            Color32::from_rgb(232, 242, 255),
+            Color32::from_rgb(50, 100, 200),
+        ),
     };
     egui::Frame::new()
         .fill(fill)

@@ -8,7 +8,12 @@ use vguide_shared::protocol::Gains;
 
 /// `draft` is the panel's copy, kept between frames; `editable` for an operator with the
 /// controls on.
-pub fn show(ui: &mut egui::Ui, draft: &mut Gains, can_control: bool, editable: bool) -> Vec<Action> {
+pub fn show(
+    ui: &mut egui::Ui,
+    draft: &mut Gains,
+    can_control: bool,
+    editable: bool,
+) -> Vec<Action> {
     let mut actions = Vec::new();
     if !can_control {
         ui.small("observer: the session's gains are the operator's to change");

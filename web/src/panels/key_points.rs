@@ -97,7 +97,9 @@ pub fn show(ui: &mut egui::Ui, model: &Model, draft: &mut Option<KpDraft>) -> Ve
                         }
                         ui.horizontal(|ui| {
                             let insert = egui::Button::new("+").small();
-                            let r = ui.add_enabled(editable, insert).on_hover_text("insert after");
+                            let r = ui
+                                .add_enabled(editable, insert)
+                                .on_hover_text("insert after");
                             if mark(ui, format!("kp:{i}:insert"), r).clicked() {
                                 actions.push(Action::InsertKeyPoint {
                                     index: i + 1,
@@ -241,13 +243,20 @@ mod tests {
             actions.extend(h.events(vec![Event::Text(c.into())], |ui| show(ui, &m, &mut d)));
         }
         assert!(actions.is_empty(), "sent while typing: {actions:?}");
-        let a = h.events(vec![Harness::key(Key::Enter)], |ui| {
-            show(ui, &m, &mut d)
-        });
-        let [Action::MoveKeyPoint { index: 1, key_point }] = a.as_slice() else {
+        let a = h.events(vec![Harness::key(Key::Enter)], |ui| show(ui, &m, &mut d));
+        let [
+            Action::MoveKeyPoint {
+                index: 1,
+                key_point,
+            },
+        ] = a.as_slice()
+        else {
             panic!("{a:?}");
         };
-        assert!((key_point.position[2] - 0.120).abs() < 1e-9, "{key_point:?}");
+        assert!(
+            (key_point.position[2] - 0.120).abs() < 1e-9,
+            "{key_point:?}"
+        );
         assert!(d.is_some_and(|d| d.committed));
         // The row shows the typed value until the new version arrives.
         assert!(h.run(|ui| show(ui, &m, &mut d)).is_empty());
@@ -299,7 +308,8 @@ mod tests {
         let Some(Action::MoveKeyPoint { key_point, .. }) = done.last() else {
             panic!("{done:?}");
         };
-        let dx = key_point.position[0] - m.guide.as_ref().unwrap().version.key_points[2].position[0];
+        let dx =
+            key_point.position[0] - m.guide.as_ref().unwrap().version.key_points[2].position[0];
         assert!(dx > 0.005, "moved {dx} m");
         // The next version clears the draft.
         let mut m2 = fixtures::operator();

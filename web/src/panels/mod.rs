@@ -43,7 +43,9 @@ pub fn side_panels(
         return session::show(ui, &model.sessions);
     }
     let mut actions = Vec::new();
-    actions.extend(section(ui, "Teaching", true, |ui| teaching::show(ui, model)));
+    actions.extend(section(ui, "Teaching", true, |ui| {
+        teaching::show(ui, model)
+    }));
     actions.extend(section(ui, "Guide and versions", true, |ui| {
         versions::show(ui, model, gizmo_kind)
     }));

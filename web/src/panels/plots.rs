@@ -60,7 +60,9 @@ pub fn y_range(values: &[f64], s: &Series) -> (f64, f64) {
     let (lo, hi) = values
         .iter()
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
     if !lo.is_finite() {
         return if s.from_zero {
             (0.0, s.min_span)
@@ -82,7 +84,11 @@ pub fn y_range(values: &[f64], s: &Series) -> (f64, f64) {
 /// `0.0000000002`: values within a step's thousandth of zero are 0).
 pub fn y_label(value: f64, step: f64) -> String {
     let step = step.abs().max(1e-12);
-    let v = if value.abs() < step * 1e-3 { 0.0 } else { value };
+    let v = if value.abs() < step * 1e-3 {
+        0.0
+    } else {
+        value
+    };
     let decimals = (-step.log10().floor()).clamp(0.0, 4.0) as usize;
     format!("{v:.decimals$}")
 }

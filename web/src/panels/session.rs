@@ -50,7 +50,9 @@ pub fn new_session_label(model: &Model) -> String {
 pub fn gone(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
     let mut actions = Vec::new();
     let id = model.session_id.as_deref().unwrap_or("");
-    ui.heading(egui::RichText::new("This session is gone").color(egui::Color32::from_rgb(190, 40, 40)));
+    ui.heading(
+        egui::RichText::new("This session is gone").color(egui::Color32::from_rgb(190, 40, 40)),
+    );
     ui.label(format!(
         "The server has no session {}: it was removed, or it could not be restored after a restart. \
          Its guide and versions are kept.",

@@ -26,7 +26,13 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
     ui.horizontal(|ui| {
         let record = egui::Button::new("● record");
         let r = ui.add_enabled(can_record && !sampling, record);
-        if mark(ui, "record", r.on_hover_text("record the tool pose (key: space)")).clicked() {
+        if mark(
+            ui,
+            "record",
+            r.on_hover_text("record the tool pose (key: space)"),
+        )
+        .clicked()
+        {
             send(ClientMessage::Record { request: None });
         }
         let (text, hover) = if sampling {
@@ -108,7 +114,10 @@ pub fn metrics_lines(m: Option<&GuideMetrics>) -> [String; 2] {
                     .map_or("—".into(), |t| format!("{t:.1} s"))
             ),
         ],
-        None => ["metrics: — (no guide against a scenario yet)".into(), String::new()],
+        None => [
+            "metrics: — (no guide against a scenario yet)".into(),
+            String::new(),
+        ],
     }
 }
 
@@ -197,10 +206,12 @@ mod tests {
         let mut h = Harness::new();
         h.run(|ui| show(ui, &m));
         let texts = h.texts();
-        assert!(texts.iter().any(|t| t == "1 key point recorded"), "{texts:?}");
+        assert!(
+            texts.iter().any(|t| t == "1 key point recorded"),
+            "{texts:?}"
+        );
         assert!(texts.iter().all(|t| !t.contains("KeyPoints")));
-        m.state.as_mut().unwrap().recording =
-            Some(recording(RecordingKind::Orientation, 3, false));
+        m.state.as_mut().unwrap().recording = Some(recording(RecordingKind::Orientation, 3, false));
         assert_eq!(m.recording_line(), "3 orientations taught");
     }
 

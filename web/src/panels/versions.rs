@@ -17,7 +17,8 @@ pub fn show(ui: &mut egui::Ui, model: &Model, gizmo_kind: GizmoKind) -> Vec<Acti
     };
     let mut actions = Vec::new();
     let text = summary(&g.version);
-    ui.add(egui::Label::new(&text).truncate()).on_hover_text(&text);
+    ui.add(egui::Label::new(&text).truncate())
+        .on_hover_text(&text);
     let editable = model.controls_enabled();
     ui.horizontal(|ui| {
         let idle = editable && !model.history.busy();

@@ -144,13 +144,23 @@ impl View3d {
         let p = input.pos.unwrap_or((0.0, 0.0));
         let control = model.controls_enabled();
         let tool = model.state.as_ref().map(|s| s.tool);
-        let ring = self.rings.as_ref().filter(|_| control).and_then(|r| r.pick(p));
+        let ring = self
+            .rings
+            .as_ref()
+            .filter(|_| control)
+            .and_then(|r| r.pick(p));
         match pick(p, &self.key_points_px, self.tool_px, control) {
             Pick::Tool => {
                 if let Some(tool) = tool {
                     let c = Constraint::from_modifiers(input.shift, input.ctrl_or_alt);
-                    let grab =
-                        tool_drag::grab(&self.camera, &self.viewport(), tool.p(), p, c, tool.orientation);
+                    let grab = tool_drag::grab(
+                        &self.camera,
+                        &self.viewport(),
+                        tool.p(),
+                        p,
+                        c,
+                        tool.orientation,
+                    );
                     self.last_hand_m = Some(tool.p());
                     // The first hand pose goes out in this frame.
                     self.last_hand_sent_s = f64::NEG_INFINITY;
@@ -217,7 +227,14 @@ impl View3d {
                 if wanted != grab.constraint {
                     // A modifier was pressed or released: continue from where the hand is.
                     let at = self.last_hand_m.unwrap_or(grab.anchor_m);
-                    grab = tool_drag::grab(&self.camera, &self.viewport(), at, pos, wanted, grab.orientation);
+                    grab = tool_drag::grab(
+                        &self.camera,
+                        &self.viewport(),
+                        at,
+                        pos,
+                        wanted,
+                        grab.orientation,
+                    );
                     self.drag = Drag::Hand(grab);
                 }
                 if let Some(hand_m) =
@@ -460,7 +477,11 @@ mod tests {
         assert_eq!(hand_pose.position, [0.45, 0.1, 0.3]);
         let q = quat::from_wxyz(hand_pose.orientation.unwrap());
         let turned = quat::angle_between(&q, &quat::from_wxyz([0.0, 1.0, 0.0, 0.0]));
-        assert!((turned.to_degrees() - 90.0).abs() < 0.5, "{}", turned.to_degrees());
+        assert!(
+            (turned.to_degrees() - 90.0).abs() < 0.5,
+            "{}",
+            turned.to_degrees()
+        );
         let a = v.handle_input(&released(to), false, &m, 1.2);
         assert_eq!(a, [Action::Send(ClientMessage::Release)]);
         // Observers have no rings.

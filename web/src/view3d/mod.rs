@@ -203,10 +203,11 @@ impl View3d {
             selected: model.selected,
             gizmo: self.gizmo_shown.then(|| self.gizmo.mesh()),
             rings: self.rings.as_ref(),
-            hot_ring: self
-                .rotating()
-                .map(|(i, _)| i)
-                .or_else(|| self.rings.as_ref().and_then(|r| hover.and_then(|p| r.pick(p)).map(|(i, _)| i))),
+            hot_ring: self.rotating().map(|(i, _)| i).or_else(|| {
+                self.rings
+                    .as_ref()
+                    .and_then(|r| hover.and_then(|p| r.pick(p)).map(|(i, _)| i))
+            }),
             rotating: self.rotating(),
             preview_error: model.preview.as_ref().and_then(|p| p.error.as_deref()),
             connection_lost: !model.connected && model.session_id.is_some() && !model.session_gone,

@@ -168,13 +168,23 @@ fn screen_angle(c: (f32, f32), p: (f32, f32)) -> f64 {
 
 impl RotateGrab {
     /// Grabs ring `ring` of `rings` around `tool` with the cursor at `pos_px`.
-    pub fn new(camera: &OrbitCamera, rings: &Rings, ring: usize, tool: &KeyPoint, pos_px: (f32, f32)) -> Self {
+    pub fn new(
+        camera: &OrbitCamera,
+        rings: &Rings,
+        ring: usize,
+        tool: &KeyPoint,
+        pos_px: (f32, f32),
+    ) -> Self {
         let axis = rings.rings[ring].axis;
         let to_camera = camera.eye() - tool.p();
         Self {
             ring,
             axis,
-            sign: if axis.dot(&to_camera) >= 0.0 { 1.0 } else { -1.0 },
+            sign: if axis.dot(&to_camera) >= 0.0 {
+                1.0
+            } else {
+                -1.0
+            },
             center_px: rings.center_px,
             start: *tool,
             last_angle: screen_angle(rings.center_px, pos_px),

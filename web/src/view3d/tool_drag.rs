@@ -142,7 +142,14 @@ mod tests {
     #[test]
     fn the_hand_starts_on_the_tool_and_moves_in_the_plane_facing_the_camera() {
         let (cam, vp, tool, px) = setup();
-        let g = grab(&cam, &vp, tool, (px.0 + 3.0, px.1), Constraint::ViewPlane, Q);
+        let g = grab(
+            &cam,
+            &vp,
+            tool,
+            (px.0 + 3.0, px.1),
+            Constraint::ViewPlane,
+            Q,
+        );
         let at_grab = hand_position(&cam, &vp, &g, (px.0 + 3.0, px.1)).unwrap();
         assert!((at_grab - tool).norm() < 1e-9);
         let moved = hand_position(&cam, &vp, &g, (px.0 + 53.0, px.1 - 20.0)).unwrap();
@@ -167,10 +174,7 @@ mod tests {
         let tp = cam.project(&target, &vp).unwrap();
         let on = hand_position(&cam, &vp, &h, tp).unwrap();
         assert!((on - target).norm() < 1e-4, "{on}");
-        assert_eq!(
-            Constraint::from_modifiers(true, true),
-            Constraint::Vertical
-        );
+        assert_eq!(Constraint::from_modifiers(true, true), Constraint::Vertical);
         assert_eq!(
             Constraint::from_modifiers(false, true),
             Constraint::Horizontal

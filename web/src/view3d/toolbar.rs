@@ -16,7 +16,10 @@ pub const HEIGHT: f32 = 40.0;
 /// else the guide's centre, else the tool, else the default target.
 pub fn work_area(model: &Model, default: Vector3<f64>) -> Vector3<f64> {
     if let Some(s) = &model.scenario {
-        let z = s.reference.first().map_or(s.board.center[2], |r| r.position[2]);
+        let z = s
+            .reference
+            .first()
+            .map_or(s.board.center[2], |r| r.position[2]);
         return Vector3::new(s.board.center[0], s.board.center[1], z);
     }
     if let Some(g) = &model.guide
@@ -71,7 +74,9 @@ impl View3d {
             ui.monospace(tcp_line(model));
         });
         ui.horizontal(|ui| {
-            ui.add(egui::Label::new(egui::RichText::new(reference_line(model)).monospace()).truncate());
+            ui.add(
+                egui::Label::new(egui::RichText::new(reference_line(model)).monospace()).truncate(),
+            );
         });
     }
 }
@@ -83,8 +88,7 @@ mod tests {
     use crate::panels::testing::Harness;
 
     #[test]
-    fn the_readout_shows_the_tcp_and_its_distance_to_the_path_and_view_buttons_move_the_camera()
-     {
+    fn the_readout_shows_the_tcp_and_its_distance_to_the_path_and_view_buttons_move_the_camera() {
         let mut m = fixtures::operator();
         m.scenario = Some(fixtures::scenario());
         let mut v = View3d::default();
@@ -95,7 +99,9 @@ mod tests {
         });
         let texts = h.texts();
         assert!(
-            texts.iter().any(|t| t == "TCP  x  450.0  y  100.0  z  300.0 mm"),
+            texts
+                .iter()
+                .any(|t| t == "TCP  x  450.0  y  100.0  z  300.0 mm"),
             "{texts:?}"
         );
         // The tool is 180 mm above the reference line at z = 120 mm.
