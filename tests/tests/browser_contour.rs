@@ -233,8 +233,9 @@ async fn turn_ring(page: &Page, ring: usize, angle_deg: f64, record: bool) -> an
         }
         page.mouse("mouseMoved", at(target).0, at(target).1, true)
             .await?;
+        // Mouse events land on whole pixels: within a degree or so.
         page.wait_for(
-            &format!("Math.abs(vguideStatus.rotating_deg - ({angle_deg})) < 0.5"),
+            &format!("Math.abs(vguideStatus.rotating_deg - ({angle_deg})) < 2.5"),
             Duration::from_secs(10),
         )
         .await?;
@@ -312,6 +313,12 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     let browser = Browser::launch().await?;
     let url = format!("{}/?session={}&token={}", srv.base, s.id, s.token);
     let page = browser.page(&url, W, H).await?;
+    // The page has the keyboard focus as a person's window would (the space bar records).
+    page.call(
+        "Emulation.setFocusEmulationEnabled",
+        json!({ "enabled": true }),
+    )
+    .await?;
     page.wait_for(
         "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 10 && vguideStatus.reference_px.length > 50 && vguideStatus.controls_enabled",
         Duration::from_secs(90),
