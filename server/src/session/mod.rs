@@ -13,7 +13,7 @@ pub use manager::{NewSession, SessionManager};
 pub use operator::{
     MAX_HAND_POSITION_M, MAX_OPERATOR_WRENCH, check_configuration, operator_action,
 };
-pub use persist::{Instance, LEASE_MS, Persistence, RestoreError, RestoreReport};
+pub use persist::{Instance, LEASE_MS, Persistence, RestoreError, RestoreReport, SAVE_PERIOD};
 pub use recording::Recording;
 
 use crate::auth::{AuthError, tokens_equal};
