@@ -42,7 +42,7 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
             )
         } else {
             (
-                "⏺ start sampling".to_string(),
+                "● start sampling".to_string(),
                 "record the tool pose every 20 ms while you move it; letting go stops",
             )
         };
@@ -157,7 +157,7 @@ mod tests {
             [Action::Send(ClientMessage::Record { request: None })]
         );
         assert!(h.click("✔ finish", |ui| show(ui, &m)).is_empty());
-        let a = h.click("⏺ start sampling", |ui| show(ui, &m));
+        let a = h.click("● start sampling", |ui| show(ui, &m));
         let [Action::Send(ClientMessage::Record { request: Some(r) })] = a.as_slice() else {
             panic!("{a:?}");
         };
@@ -189,7 +189,7 @@ mod tests {
         m.state.as_mut().unwrap().recording = Some(stopped);
         h.run(|ui| show(ui, &m));
         let texts = h.texts();
-        assert!(texts.iter().any(|t| t == "⏺ start sampling"));
+        assert!(texts.iter().any(|t| t == "● start sampling"));
         assert!(
             texts
                 .iter()
