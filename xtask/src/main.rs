@@ -43,9 +43,11 @@ pub(crate) fn root() -> PathBuf {
         .to_path_buf()
 }
 
+/// `cargo` at the workspace root. Incremental compilation is off: every xtask build is a
+/// whole-workspace check, where incremental caches only cost disk (gigabytes on a clean clone).
 pub(crate) fn cargo() -> Command {
     let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
-    c.current_dir(root());
+    c.current_dir(root()).env("CARGO_INCREMENTAL", "0");
     c
 }
 
