@@ -59,7 +59,14 @@ fn bench(c: &mut Criterion) {
             let out = ctrl
                 .update(black_box(&kin.world_from_tcp), &twist, 1e-3)
                 .unwrap();
-            black_box(joint_torques(&model, &kin, &dq, &out.wrench, &ctrl.gains))
+            black_box(joint_torques(
+                &model,
+                &kin,
+                &dq,
+                &out.wrench,
+                &ctrl.gains,
+                Some(&out.wrench),
+            ))
         })
     });
     let mut sim = Sim::new(&model, 1e-3, GRAVITY_M_PER_S2);

@@ -12,6 +12,23 @@ use vguide_shared::quat::{self, Quat};
 /// `free` to a guided mode while off the guide would otherwise be a force step of K·d.
 pub const ENGAGE_RAMP_S: f64 = 0.2;
 
+/// docs/architecture.md §4 "Engaging far from a guide": while a guided mode approaches the
+/// guide, the guide force is at most this, N.
+pub const APPROACH_MAX_FORCE_N: f64 = 30.0;
+/// …and the guide torque at most this, N·m.
+pub const APPROACH_MAX_TORQUE_N_M: f64 = 3.0;
+/// The approach's terminal speed, m/s (and rad/s for the orientation at 2× this).
+pub const APPROACH_SPEED_M_PER_S: f64 = 0.25;
+/// The approach's terminal angular speed, rad/s.
+pub const APPROACH_SPEED_RAD_PER_S: f64 = 0.5;
+/// How far s_vm may run past an end of the guide, m (the virtual stops' overtravel).
+pub const VM_OVERTRAVEL_M: f64 = 0.002;
+/// Within this distance of the VM the approach hands over to Eq. (4) even when the guide must
+/// hold more than the caps (an operator pulling on the tool), m.
+pub const APPROACH_DONE_M: f64 = 0.003;
+/// …and within this angle, rad.
+pub const APPROACH_DONE_RAD: f64 = 0.01;
+
 /// A guide version attached to a session.
 #[derive(Debug)]
 pub struct ActiveGuide {
@@ -36,6 +53,8 @@ pub struct GuideOutput {
     /// β(Y) (1 outside `soft`, 0 without a guide or in `free`).
     pub beta: f64,
     pub vm: Option<VmSample>,
+    /// True while a guided mode is still approaching the guide (capped force).
+    pub approaching: bool,
 }
 
 /// The controller produced a non-finite value.
@@ -84,6 +103,74 @@ pub struct GuideController {
     s_dot: f64,
     /// Engagement ramp in [0, 1].
     engage: f64,
+    /// Ticks spent approaching the guide since a guided mode was entered; `None` once engaged
+    /// (or in `free`/`soft`).
+    approach_ticks: Option<u32>,
+    /// The approach's last wrench, blended into Eq. (4)'s over the engagement ramp.
+    handover: Option<Vector6<f64>>,
+}
+
+/// Whether `mode` holds the tool on the guide with full stiffness.
+fn is_guided(mode: Mode) -> bool {
+    matches!(mode, Mode::Guided | Mode::GuidedTranslation)
+}
+
+/// docs/architecture.md §4 "Engaging far from a guide": the wrench that brings the tool to the
+/// guide at a walking pace instead of Eq. (4)'s K·d, which is 200 N at 80 cm.
+///
+/// F = sat(−K∘e, F_a) − (F_a / v_a)·v, then |F| ≤ F_a (torque alike with T_a, ω_a), e = X − X_vm:
+/// the spring pulls with at most F_a, and the damping F_a / v_a makes v_a the terminal speed.
+/// Rows with K = 0 (the orientation in `guided_translation`) get neither pull nor damping.
+/// Returns the wrench and whether the approach goes on: it ends once, for position and
+/// orientation alike, Eq. (4) itself would stay within the cap (|K∘e| + |B∘v| ≤ F_a) or the
+/// error is within [`APPROACH_DONE_M`] / [`APPROACH_DONE_RAD`] at under a tenth of the
+/// approach speed (an operator holding the tool off: the guide then holds against them, after
+/// the handover ramp).
+fn approach_wrench(
+    k: &Vector6<f64>,
+    b: &Vector6<f64>,
+    e: &Vector6<f64>,
+    twist: &Vector6<f64>,
+) -> (Vector6<f64>, bool) {
+    let mut w = Vector6::zeros();
+    let mut going_on = false;
+    for (row, cap, speed, done) in [
+        (
+            0,
+            APPROACH_MAX_FORCE_N,
+            APPROACH_SPEED_M_PER_S,
+            APPROACH_DONE_M,
+        ),
+        (
+            3,
+            APPROACH_MAX_TORQUE_N_M,
+            APPROACH_SPEED_RAD_PER_S,
+            APPROACH_DONE_RAD,
+        ),
+    ] {
+        let k3 = k.fixed_rows::<3>(row);
+        if k3.iter().all(|&v| v == 0.0) {
+            continue;
+        }
+        let v = twist.fixed_rows::<3>(row);
+        let mut pull = -k3.component_mul(&e.fixed_rows::<3>(row));
+        let spring = pull.norm();
+        let within_cap = spring + b.fixed_rows::<3>(row).component_mul(&v).norm() <= cap;
+        let near_and_slow = e.fixed_rows::<3>(row).norm() <= done && v.norm() <= 0.1 * speed;
+        if !(within_cap || near_and_slow) {
+            going_on = true;
+        }
+        if spring > cap {
+            pull *= cap / spring;
+        }
+        let mut f = pull - v * (cap / speed);
+        let n = f.norm();
+        if n > cap {
+            f *= cap / n;
+        }
+        w.fixed_rows_mut::<3>(row).copy_from(&f);
+    }
+    (w, going_on)
 }
 
 impl GuideController {
@@ -95,7 +182,14 @@ impl GuideController {
             s_vm: 0.0,
             s_dot: 0.0,
             engage: 0.0,
+            approach_ticks: None,
+            handover: None,
         }
+    }
+
+    /// True while a guided mode is still approaching the guide with a capped force.
+    pub fn approaching(&self) -> bool {
+        self.approach_ticks.is_some()
     }
 
     pub fn mode(&self) -> Mode {
@@ -111,14 +205,19 @@ impl GuideController {
         (self.s_vm, self.s_dot)
     }
 
-    /// Sets the mode; entering a guided mode restarts the engagement ramp.
+    /// Sets the mode; entering a guided mode restarts the engagement ramp, and entering
+    /// `guided`/`guided_translation` from another mode starts an approach (which ends at once
+    /// when the tool is already near the guide).
     pub fn set_mode(&mut self, mode: Mode) {
         if mode != self.mode {
             let was_guided = self.mode != Mode::Free;
+            let was_holding = is_guided(self.mode);
             self.mode = mode;
             if !was_guided {
                 self.engage = 0.0;
             }
+            self.approach_ticks = (is_guided(mode) && !was_holding).then_some(0);
+            self.handover = None;
         }
     }
 
@@ -157,6 +256,10 @@ impl GuideController {
             } else {
                 0.0
             };
+            if self.guide.is_none() && is_guided(self.mode) {
+                // A first guide in a guided mode: the tool may be anywhere.
+                self.approach_ticks = Some(0);
+            }
         } else {
             self.s_dot = 0.0;
         }
@@ -185,6 +288,7 @@ impl GuideController {
                 wrench: Vector6::zeros(),
                 beta: 0.0,
                 vm: None,
+                approaching: false,
             });
         };
         let g = &self.gains;
@@ -214,7 +318,26 @@ impl GuideController {
             Mode::Free => 0.0,
             Mode::Guided | Mode::GuidedTranslation => 1.0,
         };
-        let (s_vm, s_dot) = if beta == 0.0 {
+        let approach = match self.approach_ticks {
+            Some(ticks) => {
+                let (w, going_on) = approach_wrench(&k, &b, &e, twist);
+                if going_on {
+                    self.approach_ticks = Some(ticks.saturating_add(1));
+                    Some(w)
+                } else {
+                    // Near enough for Eq. (4): after an approach, the engagement ramp blends
+                    // from the approach's last wrench to Eq. (4)'s.
+                    self.approach_ticks = None;
+                    if ticks > 0 {
+                        self.engage = 0.0;
+                        self.handover = Some(w);
+                    }
+                    None
+                }
+            }
+            None => None,
+        };
+        let (s_vm, s_dot) = if beta == 0.0 || approach.is_some() {
             // No guide force (`free`, or `soft` beyond d_max): the VM only has to stay at the
             // tool's closest point for when the guide engages again. Eq. (9)'s explicit Euler
             // step is not stable far from the guide (the distance's curvature along s then
@@ -228,12 +351,24 @@ impl GuideController {
                 + g.vm_stiffness * (s_cons - self.s_vm);
             let den = g.vm_damping + js.dot(&b.component_mul(&js));
             let s_dot = num / den;
-            (self.s_vm + s_dot * dt_s, s_dot)
+            // docs/architecture.md §4 "Virtual stops": s_vm stays within OVERTRAVEL_M of the
+            // ends. Past an end X_vm is the end itself, so s_vm moving there moves nothing: a
+            // dead zone whose stored travel made a tool pulled past the start ring at ±5 mm.
+            let s_next = (self.s_vm + s_dot * dt_s)
+                .clamp(-VM_OVERTRAVEL_M, spline.s_max() + VM_OVERTRAVEL_M);
+            (s_next, (s_next - self.s_vm) / dt_s)
         };
         if self.mode != Mode::Free {
             self.engage = (self.engage + dt_s / ENGAGE_RAMP_S).min(1.0);
         }
-        let mut wrench = f_c * (beta * self.engage);
+        let mut wrench = match (approach, self.handover) {
+            (Some(w), _) => w,
+            (None, Some(from)) => from * (1.0 - self.engage) + f_c * (beta * self.engage),
+            (None, None) => f_c * (beta * self.engage),
+        };
+        if self.engage >= 1.0 {
+            self.handover = None;
+        }
         saturate(&mut wrench, g.max_force_n, g.max_torque_n_m)?;
         if !(s_dot.is_finite() && s_vm.is_finite() && wrench.iter().all(|v| v.is_finite())) {
             return Err(NonFinite);
@@ -250,6 +385,7 @@ impl GuideController {
             wrench,
             beta,
             vm: Some(vm),
+            approaching: approach.is_some(),
         })
     }
 }
@@ -277,7 +413,7 @@ impl Default for HandModel {
             stiffness_n_per_m: 300.0,
             damping_n_s_per_m: 40.0,
             rot_stiffness_n_m_per_rad: 10.0,
-            rot_damping_n_m_s_per_rad: 2.0,
+            rot_damping_n_m_s_per_rad: 4.0,
             max_force_n: 60.0,
             max_torque_n_m: 6.0,
         }
@@ -359,22 +495,44 @@ impl OperatorAction {
     }
 }
 
-/// Eq. (5) plus gravity compensation and the joint-space safety layer:
-/// τ = Jᵀ·F + g(q) − D·(|q̇_i| − 0.9·q̇_max,i)·sign(q̇_i) above 90 % of the speed limit,
-/// each τ_i clamped to the URDF effort limit.
+/// Joint speed above which friction compensation follows the joint's motion, rad/s.
+pub const FRICTION_COMPENSATION_MOVING_RAD_PER_S: f64 = 0.001;
+/// Below that speed it follows the applied torque, saturating at this fraction of τ_c.
+pub const FRICTION_COMPENSATION_TORQUE_BAND: f64 = 0.02;
+
+/// Eq. (5) plus gravity compensation, friction compensation and the joint-space safety layer:
+/// τ = Jᵀ·F + g(q) + τ_c,i·σ_i + b_i·q̇_i − D·(|q̇_i| − 0.9·q̇_max,i)·sign(q̇_i) above 90 % of
+/// the speed limit, each τ_i clamped to the URDF effort limit.
+/// `hand` is the operator's wrench while they hold the tool (docs/architecture.md §4 "Joint
+/// friction"); then σ_i = sign(q̇_i) for a moving joint (|q̇_i| ≥ ω_f), else
+/// sat(τ_ext,i / (0.1·τ_c,i)), τ_ext = Jᵀ(F + F_hand) the torque guide and operator apply: the
+/// held arm is led as if frictionless, from rest too. Released (`None`), σ = 0 and b is not
+/// compensated either, so friction stops the arm.
 pub fn joint_torques(
     model: &RobotModel,
     kin: &Kinematics,
     dq: &[f64; DOF],
     wrench: &Vector6<f64>,
     gains: &Gains,
+    hand: Option<&Vector6<f64>>,
 ) -> [f64; DOF] {
     let jt: Matrix6<f64> = kin.jacobian.transpose();
     let tau = jt * wrench + kin.gravity_torque;
+    let external = hand.map(|h| jt * (wrench + h));
     std::array::from_fn(|i| {
         let joint = &model.joints[i];
         let soft = 0.9 * joint.velocity_rad_per_s;
         let mut t = tau[i];
+        if let Some(ext) = &external {
+            let sigma = if dq[i].abs() >= FRICTION_COMPENSATION_MOVING_RAD_PER_S {
+                dq[i].signum()
+            } else if joint.friction_n_m > 0.0 {
+                (ext[i] / (FRICTION_COMPENSATION_TORQUE_BAND * joint.friction_n_m)).clamp(-1.0, 1.0)
+            } else {
+                0.0
+            };
+            t += joint.friction_n_m * sigma + joint.damping_n_m_s_per_rad * dq[i];
+        }
         if dq[i].abs() > soft {
             t -= gains.joint_speed_damping_n_m_s_per_rad * (dq[i].abs() - soft) * dq[i].signum();
         }

@@ -72,8 +72,34 @@ pub struct Joint {
     pub velocity_rad_per_s: f64,
     /// Reflected rotor inertia, kg·m² (`<vguide_drive armature=…/>`; 0 if absent).
     pub armature_kg_m2: f64,
-    /// Viscous damping, N·m·s/rad (URDF `dynamics damping`).
+    /// Viscous friction, N·m·s/rad (URDF `dynamics damping`, else [`default_friction`]).
     pub damping_n_m_s_per_rad: f64,
+    /// Coulomb (dry) friction, N·m: the largest torque friction can oppose motion with
+    /// (URDF `dynamics friction`, else [`default_friction`]).
+    pub friction_n_m: f64,
+}
+
+/// Coulomb friction a URDF does not state, as a fraction of the joint's effort limit.
+pub const DEFAULT_COULOMB_PER_EFFORT: f64 = 0.008;
+/// Viscous friction a URDF does not state, as a fraction of the effort limit per rad/s.
+pub const DEFAULT_VISCOUS_PER_EFFORT_S: f64 = 0.002;
+/// The effort limit assumed for the friction defaults of a joint whose URDF gives none, N·m.
+const FRICTION_REFERENCE_EFFORT_N_M: f64 = 50.0;
+
+/// docs/architecture.md §4 "Joint friction": (Coulomb N·m, viscous N·m·s/rad) of a joint
+/// whose URDF `<dynamics>` is absent or states 0 (example-robot-data's arms say
+/// `damping="0.0" friction="0.0"`, a placeholder, not a measurement). Scaled by the effort
+/// limit, so a wrist gets a wrist's friction: UR5e 1.2 N·m at the shoulder, 0.22 at the wrist.
+pub fn default_friction(effort_n_m: f64) -> (f64, f64) {
+    let effort = if effort_n_m.is_finite() {
+        effort_n_m
+    } else {
+        FRICTION_REFERENCE_EFFORT_N_M
+    };
+    (
+        DEFAULT_COULOMB_PER_EFFORT * effort,
+        DEFAULT_VISCOUS_PER_EFFORT_S * effort,
+    )
 }
 
 /// Rigid-body inertia of a moving frame, everything attached to it by fixed joints merged in.
@@ -327,6 +353,8 @@ impl RobotModel {
                         } else {
                             f64::INFINITY
                         };
+                        let (coulomb, viscous) = default_friction(effort);
+                        let stated = |v: Option<f64>| v.filter(|v| v.is_finite() && *v > 0.0);
                         joints.push(Joint {
                             name: j.name.clone(),
                             parent_from_joint: origin,
@@ -344,7 +372,10 @@ impl RobotModel {
                             effort_n_m: effort,
                             velocity_rad_per_s: speed,
                             armature_kg_m2: arm.get(&j.name).copied().unwrap_or(0.0),
-                            damping_n_m_s_per_rad: j.dynamics.as_ref().map_or(0.0, |d| d.damping),
+                            damping_n_m_s_per_rad: stated(j.dynamics.as_ref().map(|d| d.damping))
+                                .unwrap_or(viscous),
+                            friction_n_m: stated(j.dynamics.as_ref().map(|d| d.friction))
+                                .unwrap_or(coulomb),
                         });
                         assign.insert(child, (joints.len(), Isometry3::identity()));
                     }

@@ -74,7 +74,8 @@ impl Sim {
         world.gravity = v3(gravity_m_per_s2);
         world.integration_parameters = IntegrationParameters {
             dt: dt_s,
-            // One substep; no contacts, so PGS iterations are irrelevant.
+            // One substep; no contacts. The only constraints are the joint friction rows
+            // (docs/architecture.md §4), one PGS pass each.
             num_solver_iterations: 1,
             num_internal_pgs_iterations: 1,
             num_internal_stabilization_iterations: 1,
@@ -148,7 +149,9 @@ impl Sim {
                 // Rapier gives every new multibody DoF a damping of 0.1 by default.
                 mb.damping_mut()[sim.dof[k]] = l.damping_n_m_s_per_rad;
                 mb.armature_mut()[sim.dof[k]] = l.armature_kg_m2;
-                mb.frictions_mut()[sim.dof[k]] = 0.0;
+                // Dry friction as rapier's implicit friction row (MuJoCo's `frictionloss`):
+                // it holds a joint at rest below the bound instead of chattering about 0.
+                mb.frictions_mut()[sim.dof[k]] = l.friction_n_m;
             }
             mb.update_rigid_bodies(&mut sim.world.bodies, true);
         }
@@ -222,6 +225,12 @@ impl Sim {
         last.add_force(v3(force_n), true);
         last.add_torque(v3(torque), true);
         self.world.step();
+    }
+
+    /// Multibody DoF Coulomb friction bounds currently used by rapier, N·m (for checks).
+    pub fn frictions(&self) -> [f64; 6] {
+        let f = self.mb().frictions();
+        std::array::from_fn(|k| f[self.dof[k]])
     }
 
     /// Multibody DoF damping currently used by rapier (for checks).

@@ -92,6 +92,7 @@ fn controller_kinematics_and_operator_do_not_allocate() {
                 &[0.01; 6],
                 &(out.wrench + w * 0.0),
                 &ctrl.gains,
+                Some(&w),
             );
             std::hint::black_box(tau);
         }

@@ -1,133 +1,17 @@
 //! Headless controller tests on the default robot with the manual clock: no sleeps, every
 //! test deterministic (issue #3 §5).
 
-use nalgebra::{Isometry3, UnitQuaternion, Vector3, Vector6};
+mod common;
+
+use common::*;
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use std::sync::Arc;
-use vguide_server::control::{ActiveGuide, OperatorAction, soft_beta};
+use vguide_server::control::{ActiveGuide, soft_beta};
 use vguide_server::robot::{RobotModel, UR5E_HOME_Q};
-use vguide_server::rt::{Command, ManualClock, SessionCore, SessionShared, Snapshot, Worker};
-use vguide_shared::protocol::{FaultKind, Gains, GuideRef, HandPose, Mode};
+use vguide_server::rt::{Command, Snapshot};
+use vguide_shared::protocol::{FaultKind, Gains, GuideRef, Mode};
 use vguide_shared::quat;
 use vguide_shared::{GuideSpec, KeyPoint, XSpline};
-
-struct Harness {
-    worker: Worker<ManualClock>,
-    shared: Arc<SessionShared>,
-}
-
-impl Harness {
-    fn new() -> Self {
-        Self::with_model(RobotModel::ur5e(), Gains::default())
-    }
-
-    fn with_model(model: RobotModel, gains: Gains) -> Self {
-        let shared = SessionShared::new();
-        let core = SessionCore::new(Arc::new(model), gains, UR5E_HOME_Q, shared.clone());
-        let mut worker = Worker::new(ManualClock::default(), 1);
-        worker.push(Box::new(core));
-        Self { worker, shared }
-    }
-
-    fn send(&self, c: Command) {
-        self.shared.send(c).expect("queue has room");
-    }
-
-    fn run(&mut self, ticks: usize) -> Snapshot {
-        for _ in 0..ticks {
-            self.worker.run_period();
-        }
-        self.snap()
-    }
-
-    /// Runs `ticks`, calling `f` before each tick with the current snapshot.
-    fn run_with(&mut self, ticks: usize, mut f: impl FnMut(usize, &Snapshot, &Self)) -> Snapshot {
-        for k in 0..ticks {
-            let s = self.snap();
-            f(k, &s, self);
-            self.worker.run_period();
-        }
-        self.snap()
-    }
-
-    fn snap(&self) -> Snapshot {
-        *self.worker.sessions()[0].last()
-    }
-
-    fn push(&self, w: [f64; 6]) {
-        self.send(Command::SetOperator(OperatorAction::Wrench(Vector6::from(
-            w,
-        ))));
-    }
-
-    fn release(&self) {
-        self.send(Command::SetOperator(OperatorAction::Released));
-    }
-
-    fn hand(&self, p: Vector3<f64>, q: Option<[f64; 4]>) {
-        self.send(Command::SetOperator(OperatorAction::Hand(HandPose {
-            position: p.into(),
-            orientation: q,
-        })));
-    }
-
-    fn attach(&self, spec: &GuideSpec, version: u32) -> Arc<ActiveGuide> {
-        let g = Arc::new(ActiveGuide {
-            guide: GuideRef { id: 1, version },
-            spline: XSpline::new(spec).unwrap(),
-        });
-        self.send(Command::SetGuide(Some(g.clone())));
-        g
-    }
-}
-
-fn tool_p(s: &Snapshot) -> Vector3<f64> {
-    s.world_from_tcp.translation.vector
-}
-
-fn home_tool() -> Isometry3<f64> {
-    let h = Harness::new();
-    h.snap().world_from_tcp
-}
-
-/// Straight guide along world y through the home TCP, home orientation, `n` key points.
-fn straight_guide(n: usize) -> GuideSpec {
-    let t = home_tool();
-    let q = *t.rotation.quaternion();
-    let p0 = t.translation.vector;
-    GuideSpec::new(
-        (0..n)
-            .map(|i| {
-                let y = -0.15 + 0.3 * i as f64 / (n - 1) as f64;
-                KeyPoint::new(p0 + Vector3::new(0.0, y, 0.0), q)
-            })
-            .collect(),
-    )
-}
-
-/// A curved 6D guide starting at the home TCP: an arc in the horizontal plane, the tool
-/// tilting up to ~0.5 rad and turning about the vertical.
-fn curved_guide() -> GuideSpec {
-    let t = home_tool();
-    let p0 = t.translation.vector;
-    let q0 = t.rotation;
-    GuideSpec::new(
-        (0..7)
-            .map(|i| {
-                let a = i as f64 * 0.12;
-                let p = p0 + Vector3::new(0.12 * (1.0 - a.cos()), 0.2 * a.sin(), 0.02 * a);
-                let r = UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, 0.6 * a))
-                    * UnitQuaternion::from_scaled_axis(Vector3::new(0.5 * a, 0.0, 0.0))
-                    * q0;
-                KeyPoint::new(p, *r.quaternion())
-            })
-            .collect(),
-    )
-}
-
-fn lateral_distance(s: &Snapshot) -> f64 {
-    let vm = s.vm.expect("guided");
-    (tool_p(s) - vm.position).norm()
-}
 
 #[test]
 fn gravity_compensation_holds_the_arm() {
@@ -169,7 +53,9 @@ fn free_mode_push_moves_the_tool_along_the_push() {
 
 #[test]
 fn straight_guide_lateral_stiffness_and_return() {
-    let mut h = Harness::new();
+    let mut h = Harness::frictionless();
+    // The controller's law exactly: joint friction would hold the tool a fraction of a mm
+    // short of equilibrium (friction.rs tests the arm with friction).
     h.attach(&straight_guide(3), 1);
     h.send(Command::SetMode(Mode::Guided));
     let rest = h.run(500);
@@ -314,7 +200,9 @@ fn virtual_stops_hold_the_end_and_push_back() {
 
 #[test]
 fn soft_guide_follows_beta_and_a_45_n_pull_escapes() {
-    let mut h = Harness::new();
+    let mut h = Harness::frictionless();
+    // The controller's law exactly: joint friction would hold the tool a fraction of a mm
+    // short of equilibrium (friction.rs tests the arm with friction).
     h.attach(&straight_guide(3), 1);
     h.send(Command::SetMode(Mode::Soft));
     h.run(500);

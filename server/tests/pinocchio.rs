@@ -41,7 +41,13 @@ fn load(name: &str) -> (RobotModel, Fixture) {
         ))
         .unwrap(),
     };
-    let model = RobotModel::from_urdf(&urdf, &fx.tip_frame, fx.tcp_offset_m).unwrap();
+    let mut model = RobotModel::from_urdf(&urdf, &fx.tip_frame, fx.tcp_offset_m).unwrap();
+    // Pinocchio's ABA is rigid-body dynamics: the joint friction vguide adds to these URDFs
+    // (docs/architecture.md §4) would hold the arm at rest against part of the torques.
+    for j in &mut model.joints {
+        j.friction_n_m = 0.0;
+        j.damping_n_m_s_per_rad = 0.0;
+    }
     (model, fx)
 }
 

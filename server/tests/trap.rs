@@ -51,7 +51,10 @@ impl Harness {
     fn hand(&self, p: Vector3<f64>) {
         self.send(Command::SetOperator(OperatorAction::Hand(HandPose {
             position: p.into(),
-            orientation: None,
+            // The guide's orientation, held as a person holds the tool (the viewer's hand
+            // keeps the orientation of the press): a hand that leaves the wrist free lets it
+            // spin in `free`, and engaging then first turns it back at the approach's pace.
+            orientation: Some([0.0, 1.0, 0.0, 0.0]),
         })));
     }
 

@@ -256,6 +256,10 @@ pub struct SessionState {
     pub force: [f64; 6],
     /// Soft-guide scale β ∈ [0, 1] (1 outside `soft` mode when guided, 0 in `free`).
     pub beta: f64,
+    /// True while `guided`/`guided_translation` is still bringing the tool to the guide, with
+    /// the approach's capped force (≤ 30 N, ≤ 3 N·m, ≤ 0.25 m/s; docs/architecture.md §4).
+    #[serde(default)]
+    pub approaching: bool,
     pub operator: OperatorState,
     pub stats: TickStats,
     /// Faults since the session started (most recent last, at most 16 kept).

@@ -10,9 +10,12 @@ async fn release_stops_sampling_and_samples_are_decimated() -> anyhow::Result<()
     let srv = TestServer::spawn().await?;
     let api = srv.api();
     let s = api.create_session(&json!({ "clock": "manual" })).await?;
-    let start = arr::<3>(&s.state().await?["tool"]["position"]);
-    // Bring the tool under the hand, then start sampling every 20 ms.
-    s.hand(start, None).await?;
+    let st = s.state().await?;
+    let start = arr::<3>(&st["tool"]["position"]);
+    // The viewer's hand holds the orientation the tool had at the press (a translation drag
+    // does not turn the wrist). Bring the tool under the hand, then sample every 20 ms.
+    let grasp = Some(arr::<4>(&st["tool"]["orientation"]));
+    s.hand(start, grasp).await?;
     s.step(500).await?;
     let rec = s.record(Some(&json!({ "sample_period_s": 0.02 }))).await?;
     assert_eq!(rec["sampling"], true);
@@ -21,7 +24,7 @@ async fn release_stops_sampling_and_samples_are_decimated() -> anyhow::Result<()
         .map(|k| [start[0], start[1] + 0.2 * k as f64 / 200.0, start[2]])
         .collect();
     for p in line.iter().step_by(2) {
-        s.hand(*p, None).await?;
+        s.hand(*p, grasp).await?;
         s.step(40).await?;
     }
     s.step(300).await?;

@@ -19,6 +19,7 @@ struct TickOutput {
     /// The guide's wrench on the tool `[f; τ]`, world.
     force: Vector6<f64>,
     beta: f64,
+    approaching: bool,
     vm: Option<crate::control::VmSample>,
     /// The operator's wrench on the tool, world.
     operator_wrench: Vector6<f64>,
@@ -181,14 +182,24 @@ impl SessionCore {
         let twist = self.kin.jacobian * Vector6::from(dq);
         let tool = self.kin.world_from_tcp;
         let hand_wrench = self.operator.wrench(&self.hand, &tool, &twist);
-        let (guide_wrench, beta, vm) = match self.ctrl.update(&tool, &twist, DT_S) {
-            Ok(out) => (out.wrench, out.beta, out.vm),
+        let (guide_wrench, beta, approaching, vm) = match self.ctrl.update(&tool, &twist, DT_S) {
+            Ok(out) => (out.wrench, out.beta, out.approaching, out.vm),
             Err(_) => {
                 self.fault(FaultKind::NonFiniteOutput);
-                (Vector6::zeros(), 0.0, None)
+                (Vector6::zeros(), 0.0, false, None)
             }
         };
-        let mut tau = joint_torques(&self.model, &self.kin, &dq, &guide_wrench, &self.ctrl.gains);
+        // docs/architecture.md §4 "Joint friction": a held arm is led without friction, a
+        // released one is stopped by it.
+        let held = (self.operator != OperatorAction::Released).then_some(&hand_wrench);
+        let mut tau = joint_torques(
+            &self.model,
+            &self.kin,
+            &dq,
+            &guide_wrench,
+            &self.ctrl.gains,
+            held,
+        );
         if !tau.iter().all(|v| v.is_finite()) {
             self.fault(FaultKind::NonFiniteOutput);
             tau = self.kin.gravity_torque.into();
@@ -217,6 +228,7 @@ impl SessionCore {
         TickOutput {
             force: guide_wrench,
             beta,
+            approaching,
             vm,
             operator_wrench: hand_wrench,
             twist,
@@ -237,6 +249,7 @@ impl SessionCore {
             vm: out.vm,
             force: out.force.into(),
             beta: out.beta,
+            approaching: out.approaching,
             operator_wrench: out.operator_wrench.into(),
             hand: match self.operator {
                 OperatorAction::Hand(h) => Some(h),

@@ -100,6 +100,8 @@ struct Views {
     /// Mirrors of what the persisted summary needs without waiting for `teach` or the core.
     follow_latest: bool,
     gains: Gains,
+    /// The guide version last attached (the core's snapshot shows it a tick or more later).
+    guide: Option<GuideRef>,
 }
 
 /// Who a session is: its id and the hash of its operator token ([`Identity::fresh`] makes a
@@ -169,6 +171,11 @@ impl Session {
     pub fn gains_and_follow(&self) -> (Gains, bool) {
         let v = self.views.lock().unwrap_or_else(|p| p.into_inner());
         (v.gains, v.follow_latest)
+    }
+
+    /// The guide version last attached, as soon as it is sent to the core.
+    pub fn attached_guide(&self) -> Option<GuideRef> {
+        self.views.lock().unwrap_or_else(|p| p.into_inner()).guide
     }
 
     /// Queues a command for the real-time core.
@@ -284,10 +291,11 @@ impl Session {
     ) -> Result<(), SessionError> {
         self.send(Command::SetGuide(guide.as_ref().map(|g| g.active.clone())))?;
         teach.follow_latest = follow && guide.is_some();
-        self.views
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .follow_latest = teach.follow_latest;
+        {
+            let mut v = self.views.lock().unwrap_or_else(|p| p.into_inner());
+            v.follow_latest = teach.follow_latest;
+            v.guide = guide.as_ref().map(|g| g.active.guide);
+        }
         let _ = self.events.send(ServerMessage::GuideChanged {
             guide: guide.as_ref().map(|g| (*g.version).clone()),
         });
@@ -319,6 +327,7 @@ impl Session {
             }),
             force: snap.force,
             beta: snap.beta,
+            approaching: snap.approaching,
             operator: OperatorState {
                 wrench: snap.operator_wrench,
                 hand_pose: snap.hand,

@@ -110,6 +110,9 @@ impl Persistence {
     pub fn summary(&self, s: &Session, now_ms: i64, lease_until_unix_ms: i64) -> SessionRow {
         let snap = s.snapshot();
         let (gains, follow_latest) = s.gains_and_follow();
+        // The attached guide from the session, not the core's snapshot: a summary saved right
+        // after an attach (a restore, a new version followed) must not miss it.
+        let guide = s.attached_guide();
         SessionRow {
             id: s.id.clone(),
             token_sha256: s.token_sha256().to_string(),
@@ -117,9 +120,9 @@ impl Persistence {
             robot: DEFAULT_ROBOT.to_string(),
             scenario: s.scenario.as_ref().map(|sc| sc.name.clone()),
             mode: snap.mode,
-            guide_id: snap.guide.map(|g| g.id),
-            guide_version: snap.guide.map(|g| g.version),
-            follow_latest: follow_latest && snap.guide.is_some(),
+            guide_id: guide.map(|g| g.id),
+            guide_version: guide.map(|g| g.version),
+            follow_latest: follow_latest && guide.is_some(),
             q: snap.q.to_vec(),
             gains: Some(gains),
             owner: Some(self.instance.id.clone()),

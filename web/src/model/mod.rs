@@ -374,6 +374,7 @@ pub(crate) mod fixtures {
             vm: None,
             force: [0.0; 6],
             beta: 0.0,
+            approaching: false,
             operator: OperatorState {
                 wrench: [0.0; 6],
                 hand_pose: None,
