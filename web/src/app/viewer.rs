@@ -140,9 +140,15 @@ impl eframe::App for App {
             .show(ui, |ui| {
                 if st.model.session_id.is_some() {
                     ui.allocate_ui(egui::vec2(ui.available_width(), toolbar::HEIGHT), |ui| {
-                        egui::Frame::new().inner_margin(2.0).show(ui, |ui| {
-                            st.view3d.toolbar(ui, &st.model);
-                        });
+                        // Filled: the canvas behind is dark, and the readout's text was
+                        // invisible on it.
+                        egui::Frame::new()
+                            .fill(ui.visuals().panel_fill)
+                            .inner_margin(2.0)
+                            .show(ui, |ui| {
+                                ui.set_min_size(ui.available_size());
+                                st.view3d.toolbar(ui, &st.model);
+                            });
                     });
                 }
                 actions.extend(st.view3d.interact(ui, &st.model));

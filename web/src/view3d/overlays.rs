@@ -50,6 +50,14 @@ pub fn hints(model: &Model, drag: Drag) -> String {
     if !model.controls_enabled() {
         return "not connected: the controls are off until the session is back · drag: orbit · wheel: zoom".into();
     }
+    let base = hints_for_drag(drag);
+    if model.state.as_ref().is_some_and(|s| s.approaching) {
+        return format!("approaching the guide gently (≤ 30 N, ≤ 0.25 m/s) · {base}");
+    }
+    base
+}
+
+fn hints_for_drag(drag: Drag) -> String {
     match drag {
         Drag::Hand(g) => format!(
             "moving the hand in the {} · shift: vertical · ctrl: horizontal · space: record · release: let go",
@@ -84,13 +92,17 @@ pub fn draw(painter: &Painter, rect: Rect, o: Overlays<'_>) -> usize {
     if o.connection_lost {
         connection_lost(painter, rect);
     }
-    painter.text(
-        rect.right_bottom() + vec2(-10.0, -8.0),
-        Align2::RIGHT_BOTTOM,
-        o.hints,
-        FontId::proportional(11.0),
-        Color32::from_gray(90),
+    // On a backdrop: over the arm or the board the grey text could not be read.
+    let galley =
+        painter.layout_no_wrap(o.hints, FontId::proportional(11.0), Color32::from_gray(60));
+    let at = rect.right_bottom() + vec2(-10.0 - galley.size().x, -8.0 - galley.size().y);
+    let backdrop = Rect::from_min_size(at, galley.size()).expand(3.0);
+    painter.rect_filled(
+        backdrop,
+        3.0,
+        Color32::from_rgba_unmultiplied(255, 255, 255, 215),
     );
+    painter.galley(at, galley, Color32::from_gray(60));
     labels
 }
 
@@ -266,5 +278,17 @@ mod tests {
         let mut m = fixtures::operator();
         m.connected = false;
         assert!(hints(&m, Drag::None).starts_with("not connected"));
+    }
+
+    /// Engaging a guided mode far from the guide approaches it slowly: the viewer says so.
+    #[test]
+    fn an_approach_to_the_guide_is_announced() {
+        let mut m = fixtures::operator();
+        let mut st = fixtures::state([0.4, 0.1, 0.3]);
+        st.approaching = true;
+        m.state = Some(st);
+        assert!(hints(&m, Drag::None).starts_with("approaching the guide"));
+        m.state.as_mut().unwrap().approaching = false;
+        assert_eq!(hints(&m, Drag::None), HINTS);
     }
 }
