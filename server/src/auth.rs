@@ -18,6 +18,13 @@ pub enum AuthError {
     /// The presented API token is wrong.
     #[error("wrong API token")]
     WrongApiToken,
+    /// The session was created without the server's API token: it may teach, but the guide
+    /// its recording would make (or the version a refinement would add) is not written.
+    #[error(
+        "this session was created without the server's API token, so it cannot write guides: \
+         create the session with `Authorization: Bearer <api_token>` to finish recordings"
+    )]
+    SessionNotGuideWriter,
 }
 
 impl AuthError {

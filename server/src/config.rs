@@ -33,9 +33,14 @@ pub struct Config {
     /// Real-time worker threads (default: one per core).
     #[arg(long, env = "VGUIDE_RT_WORKERS")]
     pub rt_workers: Option<usize>,
-    /// If set, creating and editing guides over REST needs `Authorization: Bearer <token>`.
+    /// If set, creating and editing guides over REST needs `Authorization: Bearer <token>`,
+    /// and only sessions created with it may write guides by teaching.
     #[arg(long, env = "VGUIDE_API_TOKEN")]
     pub api_token: Option<String>,
+    /// Listen on a non-loopback address without `--api-token` (anyone who reaches the port
+    /// can then edit and delete every guide).
+    #[arg(long, env = "VGUIDE_INSECURE_NO_AUTH")]
+    pub insecure_no_auth: bool,
     /// Largest request body, bytes.
     #[arg(long, env = "VGUIDE_MAX_BODY_BYTES", default_value_t = 2 * 1024 * 1024)]
     pub max_body_bytes: usize,
@@ -84,6 +89,20 @@ impl Config {
         }
     }
 
+    /// docs/architecture.md §11: a server reachable beyond this machine needs an API token
+    /// (or `--insecure-no-auth`).
+    pub fn check_exposure(&self) -> Result<(), String> {
+        if self.bind.ip().is_loopback() || self.api_token.is_some() || self.insecure_no_auth {
+            return Ok(());
+        }
+        Err(format!(
+            "refusing to listen on {} without an API token: anyone who reaches it could edit \
+             and delete every guide. Set `--api-token <secret>` (or VGUIDE_API_TOKEN), bind to \
+             127.0.0.1, or pass `--insecure-no-auth` to run open anyway",
+            self.bind
+        ))
+    }
+
     /// A configuration for tests: ephemeral port, in-memory-like defaults.
     pub fn for_tests(db: PathBuf) -> Self {
         Self {
@@ -94,6 +113,7 @@ impl Config {
             max_sessions: 64,
             rt_workers: Some(2),
             api_token: None,
+            insecure_no_auth: false,
             max_body_bytes: 2 * 1024 * 1024,
             ws_max_messages_per_s: 200,
             allowed_origins: Vec::new(),
@@ -101,5 +121,29 @@ impl Config {
             instance_id: None,
             log: "warn".into(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_exposed_server_needs_a_token_or_an_explicit_opt_out() {
+        let mut c = Config::for_tests(PathBuf::from("x.db"));
+        c.bind = "0.0.0.0:8080".parse().unwrap();
+        let e = c.check_exposure().unwrap_err();
+        assert!(
+            e.contains("--api-token") && e.contains("--insecure-no-auth"),
+            "{e}"
+        );
+        c.api_token = Some("secret".into());
+        assert!(c.check_exposure().is_ok());
+        c.api_token = None;
+        c.insecure_no_auth = true;
+        assert!(c.check_exposure().is_ok());
+        c.insecure_no_auth = false;
+        c.bind = "[::1]:8080".parse().unwrap();
+        assert!(c.check_exposure().is_ok(), "loopback is fine");
     }
 }

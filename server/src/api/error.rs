@@ -180,6 +180,8 @@ impl From<GuidesError> for ApiError {
                 .with_details(json!({ "latest_version": latest })),
             GuidesError::Invalid(g) => g.into(),
             GuidesError::InvalidInput { field, reason } => ApiError::field(field, reason),
+            GuidesError::InUse { sessions, .. } => ApiError::conflict("guide_in_use", message)
+                .with_details(json!({ "sessions": sessions })),
             GuidesError::Storage(s) => s.into(),
             GuidesError::Compute(_) => ApiError::internal(message),
         }

@@ -121,9 +121,10 @@ pub async fn get_version(
     Ok(Json(state.guides.version(id, version).await?))
 }
 
-/// Delete a guide and all its versions (sessions keep the version they hold).
+/// Delete a guide and all its versions; refused (409 `guide_in_use`, `details.sessions`) while
+/// a live session of this server has it attached.
 #[utoipa::path(delete, path = "/api/v1/guides/{id}", tag = "guides", params(("id" = i64, Path)),
-    responses((status = 204), (status = 404, body = ErrorBody)))]
+    responses((status = 204), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
 pub async fn delete_guide(
     State(state): State<AppState>,
     _: GuideWriter,

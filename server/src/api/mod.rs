@@ -78,6 +78,7 @@ impl AppInner {
             guides.clone(),
             scenarios.clone(),
             instance,
+            config.api_token.is_some(),
         ));
         Ok(Arc::new(Self {
             robot_description: describe_robot(&robot),

@@ -39,8 +39,17 @@ pub fn routes() -> Router<AppState> {
               (status = 429, body = ErrorBody, description = "Session limit reached")))]
 pub async fn create_session(
     State(state): State<AppState>,
+    headers: axum::http::HeaderMap,
     ApiJson(req): ApiJson<CreateSession>,
 ) -> Result<Response, ApiError> {
+    // docs/architecture.md §11: with `--api-token`, only a session created with it may write
+    // guides; a wrong token is refused, none makes a session that teaches without writing.
+    let bearer = super::extract::bearer(&headers);
+    let api_token = state.config.api_token.as_deref();
+    if bearer.is_some() {
+        crate::auth::check_api_token(api_token, bearer)?;
+    }
+    let guide_writer = crate::auth::check_api_token(api_token, bearer).is_ok();
     let gains = req.gains.unwrap_or_default();
     gains.validate().map_err(|(f, m)| ApiError::field(f, m))?;
     let scenario = match &req.scenario {
@@ -67,6 +76,7 @@ pub async fn create_session(
         scenario,
         identity,
         initial_q: None,
+        guide_writer,
     })?;
     if let Some(g) = guide {
         let mut teach = s.teach.lock().await;

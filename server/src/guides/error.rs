@@ -21,6 +21,9 @@ pub enum GuidesError {
     /// An input other than the key points is invalid; `field` names it.
     #[error("{field}: {reason}")]
     InvalidInput { field: String, reason: String },
+    /// Live sessions have the guide attached: deleting it would pull it from under them.
+    #[error("guide {id} is attached to live sessions {}: detach or end them first", sessions.join(", "))]
+    InUse { id: i64, sessions: Vec<String> },
     /// The store failed.
     #[error(transparent)]
     Storage(StorageError),

@@ -221,6 +221,19 @@ impl Guides {
 
     /// Deletes a guide and its versions; sessions keep the version they hold.
     pub async fn delete(&self, id: i64) -> Result<(), GuidesError> {
+        let mut users: Vec<String> = self
+            .sessions
+            .with_guide(id)
+            .iter()
+            .map(|s| s.id.clone())
+            .collect();
+        if !users.is_empty() {
+            users.sort();
+            return Err(GuidesError::InUse {
+                id,
+                sessions: users,
+            });
+        }
         if !self.storage.delete_guide(id).await? {
             return Err(GuidesError::NotFound { id });
         }

@@ -30,6 +30,9 @@ pub struct NewSession {
     /// Where the arm starts, if not at the scenario's (or the robot's) start configuration:
     /// a restored session resumes where it was. Resets still go to the start configuration.
     pub initial_q: Option<[f64; DOF]>,
+    /// Whether finishing a recording may write guides (docs/architecture.md §11: created with
+    /// the API token, or the server has none).
+    pub guide_writer: bool,
 }
 
 impl SessionManager {
@@ -133,6 +136,7 @@ impl SessionManager {
             frame_cache: Mutex::new(None),
             events,
             scenario: new.scenario,
+            guide_writer: new.guide_writer,
             start_q,
         });
         map.insert(session.id.clone(), session.clone());
@@ -154,7 +158,7 @@ impl SessionManager {
     pub fn with_guide(&self, id: i64) -> Vec<Arc<Session>> {
         self.list()
             .into_iter()
-            .filter(|s| s.rt_guide().is_some_and(|g| g.id == id))
+            .filter(|s| s.attached_guide().is_some_and(|g| g.id == id))
             .collect()
     }
 

@@ -90,6 +90,8 @@ pub struct Session {
     frame_cache: Mutex<Option<(u64, u64, Arc<str>)>>,
     pub events: broadcast::Sender<ServerMessage>,
     pub scenario: Option<Arc<ScenarioDef>>,
+    /// Whether its recordings may write guides ([`NewSession::guide_writer`]).
+    pub guide_writer: bool,
     pub start_q: [f64; DOF],
 }
 

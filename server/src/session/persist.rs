@@ -79,6 +79,8 @@ pub struct Persistence {
     writing: tokio::sync::Mutex<()>,
     /// Summaries already reported as not restorable (warned once, not every period).
     reported: std::sync::Mutex<HashSet<String>>,
+    /// Whether the server has an API token (restored sessions then cannot write guides).
+    api_token_set: bool,
 }
 
 impl Persistence {
@@ -88,6 +90,7 @@ impl Persistence {
         guides: Arc<Guides>,
         scenarios: Scenarios,
         instance: Instance,
+        api_token_set: bool,
     ) -> Self {
         Self {
             storage,
@@ -98,6 +101,7 @@ impl Persistence {
             store_up: AtomicBool::new(true),
             writing: tokio::sync::Mutex::new(()),
             reported: std::sync::Mutex::new(HashSet::new()),
+            api_token_set,
         }
     }
 
@@ -290,6 +294,9 @@ impl Persistence {
                     token_sha256: row.token_sha256.clone(),
                 },
                 initial_q: Some(q),
+                // Not stored: with an API token set, a restored session teaches without
+                // writing guides (docs/architecture.md §9).
+                guide_writer: !self.api_token_set,
             })
             .map_err(session_err)?;
         if let Some(g) = guide {

@@ -1,0 +1,176 @@
+//! Who may write guides (issue 12, item 4 and finding 3; docs/architecture.md §11): with
+//! `--api-token`, teaching cannot be used to go around it, and a guide a live session holds
+//! cannot be deleted from under it.
+
+use reqwest::StatusCode;
+use serde_json::{Value, json};
+use vguide_tests::{Backend, SessionHandle, TestServer, test_config};
+
+fn kp(x: f64, y: f64, z: f64) -> Value {
+    json!({ "position": [x, y, z], "orientation": [0.0, 1.0, 0.0, 0.0] })
+}
+
+fn line(n: usize) -> Value {
+    Value::Array(
+        (0..n)
+            .map(|i| kp(0.4 + 0.05 * i as f64, 0.1, 0.3))
+            .collect(),
+    )
+}
+
+/// Records three key points by pushing the tool around in `free`.
+async fn record_three(s: &SessionHandle) -> anyhow::Result<()> {
+    for k in 0..3 {
+        s.wrench([
+            0.0,
+            if k % 2 == 0 { 15.0 } else { -15.0 },
+            5.0,
+            0.0,
+            0.0,
+            0.0,
+        ])
+        .await?;
+        s.step(300).await?;
+        s.release().await?;
+        s.step(200).await?;
+        s.record(None).await?;
+    }
+    Ok(())
+}
+
+async fn create_session_as(
+    api: &vguide_tests::Api,
+    token: Option<&str>,
+    body: &Value,
+) -> anyhow::Result<(StatusCode, Value)> {
+    let r = api.post("/api/v1/sessions", token, body).await?;
+    Ok((r.status, r.json))
+}
+
+fn handle(api: &vguide_tests::Api, created: &Value) -> SessionHandle {
+    SessionHandle {
+        api: api.clone(),
+        id: created["id"].as_str().unwrap().to_string(),
+        token: created["operator_token"].as_str().unwrap().to_string(),
+    }
+}
+
+#[tokio::test]
+async fn with_an_api_token_only_sessions_created_with_it_write_guides() -> anyhow::Result<()> {
+    let (mut cfg, _dir) = test_config(Backend::Sqlite).await?;
+    cfg.api_token = Some("secret".into());
+    let srv = TestServer::spawn_with(cfg).await?;
+    let api = srv.api();
+    let manual = json!({ "clock": "manual" });
+
+    // The finding: a session created without the token recorded and finished a new guide.
+    let (status, created) = create_session_as(&api, None, &manual).await?;
+    assert_eq!(status, StatusCode::CREATED, "{created}");
+    let anon = handle(&api, &created);
+    record_three(&anon).await?;
+    let r = api
+        .post(
+            &anon.path("/record/finish"),
+            Some(&anon.token),
+            &json!({ "name": "sneaky" }),
+        )
+        .await?;
+    assert_eq!(r.status, StatusCode::FORBIDDEN, "{}", r.json);
+    assert!(
+        r.json["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("API token"),
+        "{}",
+        r.json
+    );
+    let guides = api.get("/api/v1/guides").await?;
+    assert_eq!(
+        guides.json.as_array().unwrap().len(),
+        0,
+        "a guide was written: {}",
+        guides.json
+    );
+    // The recording is not lost: it can still be cancelled (or finished by a writer session).
+    assert_eq!(
+        anon.state().await?["recording"]["points"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+
+    // …and through a refinement of a protected guide: attach, record, finish.
+    let r = api
+        .post(
+            "/api/v1/guides",
+            Some("secret"),
+            &json!({ "name": "g", "key_points": line(4) }),
+        )
+        .await?;
+    assert_eq!(r.status, StatusCode::CREATED);
+    let gid = r.json["id"].as_i64().unwrap();
+    anon.cancel().await?;
+    anon.attach(gid, None).await?;
+    record_three(&anon).await?;
+    let r = api
+        .post(&anon.path("/record/finish"), Some(&anon.token), &json!({}))
+        .await?;
+    assert_eq!(r.status, StatusCode::FORBIDDEN, "{}", r.json);
+    let versions = api.get(&format!("/api/v1/guides/{gid}/versions")).await?;
+    assert_eq!(
+        versions.json.as_array().unwrap().len(),
+        1,
+        "{}",
+        versions.json
+    );
+
+    // A wrong token is refused at creation; the right one makes a writer.
+    let (status, body) = create_session_as(&api, Some("nope"), &manual).await?;
+    assert_eq!(status, StatusCode::FORBIDDEN, "{body}");
+    let (status, created) = create_session_as(&api, Some("secret"), &manual).await?;
+    assert_eq!(status, StatusCode::CREATED, "{created}");
+    let writer = handle(&api, &created);
+    record_three(&writer).await?;
+    let v = writer.finish(Some(&json!({ "name": "taught" }))).await?;
+    assert_eq!(v["version"], 1, "{v}");
+    srv.stop().await?;
+    Ok(())
+}
+
+#[tokio::test]
+async fn a_guide_attached_to_a_live_session_is_not_deleted() -> anyhow::Result<()> {
+    let srv = TestServer::spawn().await?;
+    let api = srv.api();
+    let g = api.create_guide("held", &line(4)).await?;
+    let gid = g["id"].as_i64().unwrap();
+    let s = api
+        .create_session(&json!({ "clock": "manual", "guide_id": gid, "mode": "guided" }))
+        .await?;
+    let r = api.delete(&format!("/api/v1/guides/{gid}"), None).await?;
+    assert_eq!(r.status, StatusCode::CONFLICT, "{}", r.json);
+    assert_eq!(r.code(), "guide_in_use");
+    assert_eq!(
+        r.json["error"]["details"]["sessions"],
+        json!([s.id]),
+        "{}",
+        r.json
+    );
+    assert_eq!(
+        api.get(&format!("/api/v1/guides/{gid}")).await?.status,
+        StatusCode::OK
+    );
+    // Detached, it can go.
+    let r = api
+        .put(
+            &s.path("/guide"),
+            Some(&s.token),
+            &json!({ "guide_id": null }),
+        )
+        .await?;
+    assert!(r.status.is_success(), "{}", r.json);
+    let r = api.delete(&format!("/api/v1/guides/{gid}"), None).await?;
+    assert_eq!(r.status, StatusCode::NO_CONTENT, "{}", r.json);
+    srv.stop().await?;
+    Ok(())
+}
