@@ -586,7 +586,7 @@ pub struct SessionCreated {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct StepRequest {
-    /// 1 ‥ 600 000 ticks of 1 ms.
+    /// 1 ‥ 20 000 ticks of 1 ms (longer runs take several calls).
     pub ticks: u64,
 }
 

@@ -174,3 +174,58 @@ async fn a_guide_attached_to_a_live_session_is_not_deleted() -> anyhow::Result<(
     srv.stop().await?;
     Ok(())
 }
+
+/// Sends one raw HTTP/1.1 request to `addr`; returns the status line and the body.
+async fn raw_request(addr: std::net::SocketAddr, head: &str) -> anyhow::Result<(String, String)> {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut s = tokio::net::TcpStream::connect(addr).await?;
+    s.write_all(head.as_bytes()).await?;
+    let mut buf = Vec::new();
+    // A 101 keeps the connection open: read what arrives within a moment.
+    let _ = tokio::time::timeout(
+        std::time::Duration::from_millis(500),
+        s.read_to_end(&mut buf),
+    )
+    .await;
+    let text = String::from_utf8_lossy(&buf).into_owned();
+    let status = text.lines().next().unwrap_or("").to_string();
+    let body = text
+        .split_once("\r\n\r\n")
+        .map_or(String::new(), |x| x.1.to_string());
+    Ok((status, body))
+}
+
+/// Issue 12 finding 11: `Host: rebind.evil.example:PORT` + the same `Origin` + a valid token
+/// gave a controlling WebSocket. The `Host` must name this server.
+#[tokio::test]
+async fn a_rebound_dns_name_is_refused() -> anyhow::Result<()> {
+    let srv = TestServer::spawn().await?;
+    let api = srv.api();
+    let s = api.create_session(&json!({ "clock": "manual" })).await?;
+    let port = srv.addr.port();
+    let ws = |host: &str| {
+        format!(
+            "GET /api/v1/sessions/{}/ws?token={} HTTP/1.1\r\nHost: {host}\r\nOrigin: http://{host}\r\n\
+             Connection: Upgrade\r\nUpgrade: websocket\r\nSec-WebSocket-Version: 13\r\n\
+             Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n",
+            s.id, s.token
+        )
+    };
+    let evil = format!("rebind.evil.example:{port}");
+    let (status, body) = raw_request(srv.addr, &ws(&evil)).await?;
+    assert!(status.contains(" 421 "), "{status}: {body}");
+    assert!(body.contains("host_not_allowed"), "{body}");
+    let (status, body) = raw_request(
+        srv.addr,
+        &format!("GET /api/v1/guides HTTP/1.1\r\nHost: {evil}\r\nConnection: close\r\n\r\n"),
+    )
+    .await?;
+    assert!(status.contains(" 421 "), "{status}: {body}");
+    // The server's own names still work.
+    for host in [format!("127.0.0.1:{port}"), format!("localhost:{port}")] {
+        let (status, _) = raw_request(srv.addr, &ws(&host)).await?;
+        assert!(status.contains(" 101 "), "{host}: {status}");
+    }
+    srv.stop().await?;
+    Ok(())
+}

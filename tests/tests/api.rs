@@ -207,6 +207,8 @@ async fn session_routes_happy_path(backend: Backend) -> anyhow::Result<()> {
     let after = s.step(500).await?;
     assert_eq!(after["tick"], 501);
     assert!((after["time_s"].as_f64().unwrap() - 0.501).abs() < 1e-9);
+    // The most one call may step (docs: ≤ 20 000 ticks).
+    assert_eq!(s.step(20_000).await?["tick"], 20_501);
     assert_eq!(s.mode("soft").await?["mode"], "soft");
     let attached = s.attach(id, Some(1)).await?;
     assert_eq!(attached["guide"]["version"], 1);
@@ -272,6 +274,14 @@ async fn session_routes_happy_path(backend: Backend) -> anyhow::Result<()> {
 async fn meta_routes(backend: Backend) -> anyhow::Result<()> {
     let srv = TestServer::spawn_with_backend(backend).await?;
     let api = srv.api();
+    // Every error is the JSON error format, a wrong method and an unknown route included
+    // (issue 12 finding 5: `POST /api/v1/robot` was a 405 with an empty body).
+    let r = api.post("/api/v1/robot", None, &json!({})).await?;
+    assert_eq!(r.status, StatusCode::METHOD_NOT_ALLOWED);
+    assert_eq!(r.code(), "method_not_allowed", "{}", r.json);
+    let r = api.get("/api/v1/no/such/route").await?;
+    assert_eq!(r.status, StatusCode::NOT_FOUND);
+    assert_eq!(r.code(), "not_found", "{}", r.json);
     let doc = api.get("/api/v1/openapi.json").await?;
     assert_eq!(doc.status, StatusCode::OK);
     assert_eq!(doc.json["openapi"], "3.1.0");
@@ -572,6 +582,14 @@ async fn invalid_input_is_rejected_and_changes_nothing(backend: Backend) -> anyh
             Method::POST,
             s.path("/step"),
             json!({"ticks": 10_000_000}).to_string(),
+            422,
+            "ticks",
+        ),
+        (
+            // One past the documented limit (issue 12 finding 8).
+            Method::POST,
+            s.path("/step"),
+            json!({"ticks": 20_001}).to_string(),
             422,
             "ticks",
         ),

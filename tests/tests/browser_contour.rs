@@ -304,7 +304,6 @@ fn line(m: &Value) -> String {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "phase 2 (orientations with the rotation rings) does not yet reach δ_RMSE ≤ 5° reliably; run with --ignored (issue 11, Deliver 3)"]
 async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     let (srv, _dir) = viewer_server().await?;
     let api = srv.api();

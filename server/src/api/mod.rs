@@ -6,6 +6,7 @@
 pub mod error;
 pub mod extract;
 pub mod guides;
+pub mod host;
 pub mod meta;
 pub mod sessions;
 pub mod teach;
@@ -46,6 +47,8 @@ pub struct AppInner {
     pub scenarios: Scenarios,
     pub metrics: Metrics,
     pub started: Instant,
+    /// Names besides IP literals and `localhost` that `Host` may carry ([`host`]).
+    pub known_hosts: Vec<String>,
 }
 
 /// Cheaply clonable application state.
@@ -72,6 +75,7 @@ impl AppInner {
             Compute::new(cores),
         ));
         let scenarios = Scenarios::builtin(&robot);
+        let known_hosts = host::known_names(Some(&instance.url), &config.allowed_origins);
         let persistence = Arc::new(Persistence::new(
             storage.clone(),
             sessions.clone(),
@@ -92,6 +96,7 @@ impl AppInner {
             config,
             metrics: Metrics::default(),
             started: Instant::now(),
+            known_hosts,
         }))
     }
 }
@@ -158,10 +163,22 @@ pub fn app(state: AppState) -> Router {
         .merge(ws::routes())
         .merge(meta::api_routes())
         .route_layer(tracked())
-        .fallback(|| async { ApiError::not_found("no such API route") });
+        .fallback(|| async { ApiError::not_found("no such API route") })
+        // Issue 12 finding 5: a wrong method was a 405 with an empty body.
+        .method_not_allowed_fallback(|method: axum::http::Method| async move {
+            ApiError::new(
+                axum::http::StatusCode::METHOD_NOT_ALLOWED,
+                "method_not_allowed",
+                format!("{method} is not allowed on this route (see /api/v1/openapi.json)"),
+            )
+        });
     Router::new()
         .nest("/api/v1", api)
         .merge(meta::root_routes(&state.config.web_dir).route_layer(tracked()))
         .layer(DefaultBodyLimit::max(state.config.max_body_bytes))
+        .layer(middleware::from_fn_with_state(
+            state.clone(),
+            host::check_host,
+        ))
         .with_state(state)
 }

@@ -34,8 +34,10 @@ use vguide_shared::{KeyPoint, quat};
 /// On-demand records closer than this (coupled distance, m) to the previous one are rejected;
 /// continuous samples closer than this to the last kept one are skipped.
 pub const MIN_RECORD_SPACING_M: f64 = 0.002;
-/// Most ticks one `step` call may run (10 simulated minutes).
-pub const MAX_STEP_TICKS: u64 = 600_000;
+/// Most ticks one `step` call may run: 20 simulated seconds, ~0.25 s of CPU at the tick's
+/// ~12 µs (issue 12 finding 8: 20 abandoned 600 000-tick steps kept two cores busy for 74 s;
+/// a longer run is several calls, each cheap to abandon).
+pub const MAX_STEP_TICKS: u64 = 20_000;
 
 /// A guide version with its built spline, as a session holds it: the version object for
 /// clients and the [`ActiveGuide`] the real-time core follows. Built once per version (the
