@@ -468,6 +468,10 @@ async fn invalid_input_is_rejected_and_changes_nothing(backend: Backend) -> anyh
         (Method::POST, "/api/v1/guides".into(), json!({"name": "x"}).to_string(), 422, "body"),
         (Method::POST, "/api/v1/guides".into(), format!(r#"{{"name":"x","key_points":[{{"position":[{nan_like},0,0],"orientation":[1,0,0,0]}},{{"position":[1,0,0],"orientation":[1,0,0,0]}}]}}"#), 422, "key_points[0].position[0]"),
         (Method::POST, "/api/v1/guides".into(), json!({"name": "x", "key_points": [{"position": [0.4, 0.0], "orientation": [1, 0, 0, 0]}]}).to_string(), 422, "key_points[0].position"),
+        // Issue 12 finding 12: one element too many was a 400 with no field.
+        (Method::POST, "/api/v1/guides".into(), json!({"name": "x", "key_points": [{"position": [0.4, 0.0, 0.0, 9.0], "orientation": [1, 0, 0, 0]}, kp(0.5, 0.0, 0.3)]}).to_string(), 422, "key_points[0].position"),
+        // …and an array body created a session.
+        (Method::POST, "/api/v1/sessions".into(), "[null, null]".into(), 422, "body"),
         (Method::POST, "/api/v1/guides".into(), "{\"name\": \"x\", ".into(), 400, ""),
         (Method::PUT, g("/key_points/9"), kp(0.4, 0.1, 0.3).to_string(), 404, "index"),
         (Method::PUT, g("/key_points/1"), json!({"position": [0.4, 0.1, 0.3], "orientation": [0, 0, 0, 0]}).to_string(), 422, "orientation"),
@@ -510,6 +514,21 @@ async fn invalid_input_is_rejected_and_changes_nothing(backend: Backend) -> anyh
         )
         .await?;
     assert_eq!(r.status, StatusCode::UNSUPPORTED_MEDIA_TYPE);
+    // Not JSON either (issue 12 finding 12), while a charset parameter is fine.
+    let r = api
+        .raw(Method::POST, "/api/v1/sessions", None, "application/jsonx", b"{}".to_vec())
+        .await?;
+    assert_eq!(r.status, StatusCode::UNSUPPORTED_MEDIA_TYPE, "{}", r.json);
+    let r = api
+        .raw(
+            Method::POST,
+            "/api/v1/sessions",
+            None,
+            "application/json; charset=utf-8",
+            br#"{"clock":"manual"}"#.to_vec(),
+        )
+        .await?;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
     let huge = vec![b' '; 3 * 1024 * 1024];
     let r = api
         .raw(

@@ -83,7 +83,7 @@ async fn json_body<S: Send + Sync>(
         })?;
     let empty = bytes.iter().all(u8::is_ascii_whitespace);
     match content_type {
-        Some(ct) if ct.starts_with("application/json") => {
+        Some(ct) if is_json_media_type(&ct) => {
             Ok((!(empty && allow_empty)).then_some(bytes))
         }
         None if empty && allow_empty => Ok(None),
@@ -112,25 +112,49 @@ where
     }
 }
 
-/// Deserializes with the path of the failing field.
+/// `application/json`, with parameters (`; charset=utf-8`) but not `application/jsonx`.
+fn is_json_media_type(content_type: &str) -> bool {
+    content_type
+        .split(';')
+        .next()
+        .is_some_and(|t| t.trim().eq_ignore_ascii_case("application/json"))
+}
+
+/// Deserializes with the path of the failing field: 400 `malformed_json` only when the body
+/// is not JSON at all; a JSON body that does not fit is 422 naming the field (an array one
+/// element too long included: serde calls that "trailing characters"), and every request body
+/// is an object (serde would read a struct from an array: `[null, null]` created a session).
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    let value: serde_json::Value = serde_json::from_slice(bytes).map_err(|inner| {
+        // A number JSON cannot hold in f64 (e.g. 1e999): a bad value, not bad syntax.
+        if inner.to_string().starts_with("number out of range") {
+            let de = &mut serde_json::Deserializer::from_slice(bytes);
+            let path = serde_path_to_error::deserialize::<_, T>(de)
+                .err()
+                .map_or_else(|| "body".to_string(), |e| field_of(e.path().to_string()));
+            ApiError::field(path, inner.to_string())
+        } else {
+            ApiError::bad_request("malformed_json", format!("malformed JSON: {inner}"))
+        }
+    })?;
+    if !value.is_object() {
+        return Err(ApiError::field("body", "must be a JSON object"));
+    }
     let de = &mut serde_json::Deserializer::from_slice(bytes);
     serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
+        let path = field_of(e.path().to_string());
         let inner = e.into_inner();
-        // A number JSON cannot hold in f64 (e.g. 1e999): a bad value, not bad syntax.
-        let out_of_range = inner.to_string().starts_with("number out of range");
-        if (inner.is_syntax() || inner.is_eof()) && !out_of_range {
-            ApiError::bad_request("malformed_json", format!("malformed JSON: {inner}"))
+        let message = if inner.to_string().starts_with("trailing characters") {
+            "too many elements".to_string()
         } else {
-            let field = if path == "." {
-                "body".to_string()
-            } else {
-                path
-            };
-            ApiError::field(field, inner.to_string())
-        }
+            inner.to_string()
+        };
+        ApiError::field(path, message)
     })
+}
+
+fn field_of(path: String) -> String {
+    if path == "." { "body".into() } else { path }
 }
 
 /// Query-string extractor with [`ApiError`] rejections (400 naming the parameter).
