@@ -30,6 +30,10 @@ pub struct Config {
     /// Most sessions at once.
     #[arg(long, env = "VGUIDE_MAX_SESSIONS", default_value_t = 64)]
     pub max_sessions: usize,
+    /// A session with no operator command and no WebSocket viewer for this long ends, s
+    /// (0: never).
+    #[arg(long, env = "VGUIDE_SESSION_IDLE_S", default_value_t = 1800)]
+    pub session_idle_s: u64,
     /// Real-time worker threads (default: one per core).
     #[arg(long, env = "VGUIDE_RT_WORKERS")]
     pub rt_workers: Option<usize>,
@@ -111,6 +115,7 @@ impl Config {
             database_url: None,
             web_dir: PathBuf::from(DEFAULT_WEB_DIR),
             max_sessions: 64,
+            session_idle_s: 1800,
             rt_workers: Some(2),
             api_token: None,
             insecure_no_auth: false,

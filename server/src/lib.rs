@@ -53,6 +53,7 @@ pub async fn serve(
         }
     }
     let summaries = tokio::spawn(state.persistence.clone().run());
+    let expiry = tokio::spawn(state.persistence.clone().run_expiry());
     let router = app(state.clone());
     // No TCP_NODELAY, on purpose: measured with the server soak (32 sessions, 200 WS viewers
     // on loopback), it cut the frame latency p99 from 27 ms to 3–5 ms but raised the missed
@@ -64,6 +65,7 @@ pub async fn serve(
         .await
         .context("serving HTTP")?;
     summaries.abort();
+    expiry.abort();
     if let Err(e) = state.persistence.release_all().await {
         tracing::error!(error = %e, "cannot store the final session summaries");
     }

@@ -229,3 +229,51 @@ async fn a_rebound_dns_name_is_refused() -> anyhow::Result<()> {
     srv.stop().await?;
     Ok(())
 }
+
+/// Issue 12 finding 7 / item 3: sessions nobody uses end (`--session-idle-s`), and a full
+/// server says when one will free up. Real time: the expiry pass runs once a second.
+#[tokio::test]
+async fn idle_sessions_end_and_a_full_server_says_when_one_frees_up() -> anyhow::Result<()> {
+    let (mut cfg, _dir) = test_config(Backend::Sqlite).await?;
+    cfg.session_idle_s = 2;
+    cfg.max_sessions = 3;
+    let srv = TestServer::spawn_with(cfg).await?;
+    let api = srv.api();
+    let manual = json!({ "clock": "manual" });
+    let idle = api.create_session(&manual).await?;
+    let watched = api.create_session(&manual).await?;
+    let _viewer = watched.ws(10.0, false).await?;
+    let busy = api.create_session(&manual).await?;
+    // Full: the answer says when the idle one will have ended.
+    tokio::time::sleep(std::time::Duration::from_millis(600)).await;
+    let r = api.post("/api/v1/sessions", None, &manual).await?;
+    assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "{}", r.json);
+    let msg = r.json["error"]["message"].as_str().unwrap_or("");
+    assert!(msg.contains("retry in"), "{msg}");
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < std::time::Duration::from_millis(4500) {
+        busy.step(1).await?; // operator activity keeps it
+        tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    }
+    let gone = api.get(&idle.path("")).await?;
+    assert_eq!(
+        gone.status,
+        StatusCode::NOT_FOUND,
+        "the idle session is still there"
+    );
+    assert_eq!(
+        api.get(&watched.path("")).await?.status,
+        StatusCode::OK,
+        "a watched session ended"
+    );
+    assert_eq!(
+        api.get(&busy.path("")).await?.status,
+        StatusCode::OK,
+        "a used session ended"
+    );
+    // Its place is free again.
+    let r = api.post("/api/v1/sessions", None, &manual).await?;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
+    srv.stop().await?;
+    Ok(())
+}

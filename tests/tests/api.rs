@@ -516,7 +516,13 @@ async fn invalid_input_is_rejected_and_changes_nothing(backend: Backend) -> anyh
     assert_eq!(r.status, StatusCode::UNSUPPORTED_MEDIA_TYPE);
     // Not JSON either (issue 12 finding 12), while a charset parameter is fine.
     let r = api
-        .raw(Method::POST, "/api/v1/sessions", None, "application/jsonx", b"{}".to_vec())
+        .raw(
+            Method::POST,
+            "/api/v1/sessions",
+            None,
+            "application/jsonx",
+            b"{}".to_vec(),
+        )
         .await?;
     assert_eq!(r.status, StatusCode::UNSUPPORTED_MEDIA_TYPE, "{}", r.json);
     let r = api

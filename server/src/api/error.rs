@@ -206,6 +206,7 @@ impl From<TeachError> for ApiError {
             }
             TeachError::TooFewKeyPoints { .. } => ApiError::conflict("too_few_key_points", message),
             TeachError::InvalidInput { field, reason } => ApiError::field(field, reason),
+            TeachError::Access(a) => a.into(),
             TeachError::Guides(g) => g.into(),
             TeachError::Session(s) => s.into(),
             TeachError::Storage(s) => s.into(),

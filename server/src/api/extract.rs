@@ -83,9 +83,7 @@ async fn json_body<S: Send + Sync>(
         })?;
     let empty = bytes.iter().all(u8::is_ascii_whitespace);
     match content_type {
-        Some(ct) if is_json_media_type(&ct) => {
-            Ok((!(empty && allow_empty)).then_some(bytes))
-        }
+        Some(ct) if is_json_media_type(&ct) => Ok((!(empty && allow_empty)).then_some(bytes)),
         None if empty && allow_empty => Ok(None),
         _ => Err(ApiError::new(
             StatusCode::UNSUPPORTED_MEDIA_TYPE,

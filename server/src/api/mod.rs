@@ -64,11 +64,10 @@ impl AppInner {
         let robot = Arc::new(RobotModel::ur5e());
         let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
         let workers = config.rt_workers.unwrap_or(cores);
-        let sessions = Arc::new(SessionManager::new(
-            robot.clone(),
-            config.max_sessions,
-            workers,
-        )?);
+        let sessions = Arc::new(
+            SessionManager::new(robot.clone(), config.max_sessions, workers)?
+                .with_idle_limit(config.session_idle_s),
+        );
         let guides = Arc::new(Guides::new(
             storage.clone(),
             sessions.clone(),

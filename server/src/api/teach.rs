@@ -43,9 +43,6 @@ pub async fn finish(
     Operator(s): Operator,
     OptionalJson(body): OptionalJson<FinishRequest>,
 ) -> Result<Response, ApiError> {
-    if !s.guide_writer {
-        return Err(crate::auth::AuthError::SessionNotGuideWriter.into());
-    }
     let v = state.teaching.finish(&s, body).await?;
     s.settle().await?;
     Ok(created(&v))

@@ -300,6 +300,7 @@ async fn handle(
     cm: ClientMessage,
 ) -> Result<(), crate::teaching::TeachError> {
     let t = &state.teaching;
+    s.touch();
     match cm {
         ClientMessage::Hand { hand_pose } => {
             let a = operator_action(&OperatorInput {

@@ -16,9 +16,13 @@ pub enum SessionError {
     /// An input value is out of range; `field` names it.
     #[error("{field}: {reason}")]
     InvalidInput { field: String, reason: String },
-    /// The session table is full.
-    #[error("the server holds at most {max} sessions; delete one first")]
-    TooManySessions { max: usize },
+    /// The session table is full; `frees_in_s` is when the idlest session will have been idle
+    /// long enough to end (none when every session is in use or idle expiry is off).
+    #[error("the server holds at most {max} sessions; delete one first{}", match frees_in_s {
+        Some(s) => format!(" or retry in {s} s, when an idle session ends"),
+        None => String::new(),
+    })]
+    TooManySessions { max: usize, frees_in_s: Option<u64> },
     /// Every real-time worker is full.
     #[error("no real-time worker has room")]
     RuntimeFull,

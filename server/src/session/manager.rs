@@ -17,6 +17,9 @@ pub struct SessionManager {
     max_sessions: usize,
     runtime: Runtime,
     pub robot: Arc<RobotModel>,
+    /// Sessions without an operator command and without a viewer for this long end
+    /// (`--session-idle-s`; `None`: never).
+    idle_limit_ms: Option<u64>,
 }
 
 /// How to create a session.
@@ -47,7 +50,37 @@ impl SessionManager {
             max_sessions,
             runtime: Runtime::start(workers, max_sessions)?,
             robot,
+            idle_limit_ms: None,
         })
+    }
+
+    /// Ends sessions idle for `limit_s` seconds ([`Self::expire_idle`]); 0 turns it off.
+    pub fn with_idle_limit(mut self, limit_s: u64) -> Self {
+        self.idle_limit_ms = (limit_s > 0).then(|| limit_s.saturating_mul(1000));
+        self
+    }
+
+    /// The sessions idle past the limit at `now_ms` (Unix ms): no operator command for that
+    /// long and no WebSocket viewer. The caller ends them (store first).
+    pub fn idle_sessions(&self, now_ms: u64) -> Vec<(Arc<Session>, u64)> {
+        let Some(limit) = self.idle_limit_ms else {
+            return Vec::new();
+        };
+        self.list()
+            .into_iter()
+            .filter_map(|s| s.idle_for_ms(now_ms).map(|idle| (s, idle)))
+            .filter(|(_, idle)| *idle >= limit)
+            .collect()
+    }
+
+    /// Seconds until the idlest session ends, if idle expiry is on and one is idle.
+    fn frees_in_s(&self, map: &HashMap<String, Arc<Session>>) -> Option<u64> {
+        let limit = self.idle_limit_ms?;
+        let now = super::unix_ms();
+        map.values()
+            .filter_map(|s| s.idle_for_ms(now))
+            .max()
+            .map(|idle| limit.saturating_sub(idle).div_ceil(1000).max(1))
     }
 
     pub fn get(&self, id: &str) -> Result<Arc<Session>, SessionError> {
@@ -94,6 +127,7 @@ impl SessionManager {
         if map.len() >= self.max_sessions {
             return Err(SessionError::TooManySessions {
                 max: self.max_sessions,
+                frees_in_s: self.frees_in_s(&map),
             });
         }
         let start_q = new.scenario.as_ref().map_or(UR5E_HOME_Q, |s| s.start_q);
@@ -137,6 +171,7 @@ impl SessionManager {
             events,
             scenario: new.scenario,
             guide_writer: new.guide_writer,
+            last_active_unix_ms: std::sync::atomic::AtomicU64::new(super::unix_ms()),
             start_q,
         });
         map.insert(session.id.clone(), session.clone());

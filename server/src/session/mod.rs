@@ -31,6 +31,11 @@ use vguide_shared::protocol::{
 };
 use vguide_shared::{KeyPoint, quat};
 
+/// The Unix time, ms, unsigned (activity stamps).
+pub(crate) fn unix_ms() -> u64 {
+    crate::storage::now_unix_ms().max(0) as u64
+}
+
 /// On-demand records closer than this (coupled distance, m) to the previous one are rejected;
 /// continuous samples closer than this to the last kept one are skipped.
 pub const MIN_RECORD_SPACING_M: f64 = 0.002;
@@ -94,6 +99,8 @@ pub struct Session {
     pub scenario: Option<Arc<ScenarioDef>>,
     /// Whether its recordings may write guides ([`NewSession::guide_writer`]).
     pub guide_writer: bool,
+    /// When the operator last did something (Unix ms): idle expiry (docs/architecture.md §9).
+    pub last_active_unix_ms: AtomicU64,
     pub start_q: [f64; DOF],
 }
 
@@ -140,9 +147,26 @@ impl Session {
     pub fn authorize(&self, bearer: Option<&str>) -> Result<(), AuthError> {
         match bearer {
             None => Err(AuthError::MissingOperatorToken),
-            Some(t) if self.token_matches(t) => Ok(()),
+            Some(t) if self.token_matches(t) => {
+                self.touch();
+                Ok(())
+            }
             Some(_) => Err(AuthError::WrongOperatorToken),
         }
+    }
+
+    /// Notes operator activity now (every authorized call, every operator WebSocket message).
+    pub fn touch(&self) {
+        self.last_active_unix_ms.store(unix_ms(), Ordering::Relaxed);
+    }
+
+    /// How long the session has been idle at `now_ms`; `None` while a WebSocket viewer is
+    /// connected (someone is watching: not idle).
+    pub fn idle_for_ms(&self, now_ms: u64) -> Option<u64> {
+        if self.events.receiver_count() > 0 {
+            return None;
+        }
+        Some(now_ms.saturating_sub(self.last_active_unix_ms.load(Ordering::Relaxed)))
     }
 
     /// Access level of a token (for WebSockets, where observers are allowed).

@@ -326,6 +326,35 @@ impl Persistence {
         }
     }
 
+    /// Ends the sessions idle past `--session-idle-s` (docs/architecture.md §9), store first
+    /// like a DELETE: one the store cannot forget now is retried next period. Returns how
+    /// many ended.
+    pub async fn expire_idle(&self) -> usize {
+        let mut ended = 0;
+        for (s, idle_ms) in self.sessions.idle_sessions(super::unix_ms()) {
+            match self.delete(&s.id).await {
+                Ok(()) => {
+                    ended += 1;
+                    tracing::info!(session = %s.id, idle_s = idle_ms / 1000, "session ended: no operator command and no viewer");
+                }
+                Err(e) => {
+                    tracing::warn!(session = %s.id, error = %e, "idle session not ended yet: the store did not take the deletion")
+                }
+            }
+        }
+        ended
+    }
+
+    /// [`Self::expire_idle`] once a second, for as long as the server runs.
+    pub async fn run_expiry(self: Arc<Self>) {
+        let mut every = tokio::time::interval(std::time::Duration::from_secs(1));
+        every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        loop {
+            every.tick().await;
+            self.expire_idle().await;
+        }
+    }
+
     /// Logs what a restore pass did (nothing when it did nothing).
     pub fn log_report(&self, r: &RestoreReport) {
         if !r.restored.is_empty() {

@@ -47,6 +47,9 @@ pub enum TeachError {
     #[error("{field}: {reason}")]
     InvalidInput { field: &'static str, reason: String },
     /// Building or storing the guide version failed.
+    /// Finishing would write a guide, and the session may not (docs/architecture.md §11).
+    #[error(transparent)]
+    Access(#[from] crate::auth::AuthError),
     #[error(transparent)]
     Guides(#[from] GuidesError),
     /// The session refused a command.

@@ -200,6 +200,11 @@ impl Teaching {
         s: &Session,
         req: FinishRequest,
     ) -> Result<GuideVersion, TeachError> {
+        // Over REST and WebSocket alike: a session created without the API token may not
+        // write guides (issue 12 finding 3).
+        if !s.guide_writer {
+            return Err(crate::auth::AuthError::SessionNotGuideWriter.into());
+        }
         s.absorb_samples().await;
         let mut teach = s.teach.lock().await;
         halt_sampling(s, &mut teach)?;
