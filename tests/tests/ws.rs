@@ -79,8 +79,12 @@ async fn a_client_that_stops_reading_does_not_stall_the_loop() -> anyhow::Result
     assert!(frames > 150, "the other client got only {frames} frames");
     let missed = t1_state["stats"]["missed_deadlines"].as_u64().unwrap()
         - t0_state["stats"]["missed_deadlines"].as_u64().unwrap();
+    // How many deadlines this VM misses is a benchmark's number (the soak prints it; CI saw
+    // 13.7 % with five real-time tests in parallel on two cores); a stalled loop would miss
+    // nearly all of them.
+    eprintln!("{missed} missed deadlines in {ticks} ticks beside a stalled client");
     assert!(
-        (missed as f64) < 0.1 * ticks as f64,
+        (missed as f64) < 0.5 * ticks as f64,
         "{missed} missed deadlines in {ticks} ticks"
     );
     // No assertion on `vguide_ws_frames_skipped_total` here: a client that never reads
