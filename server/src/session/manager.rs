@@ -54,7 +54,7 @@ impl SessionManager {
         })
     }
 
-    /// Ends sessions idle for `limit_s` seconds ([`Self::expire_idle`]); 0 turns it off.
+    /// Ends sessions idle for `limit_s` seconds ([`Self::idle_sessions`]); 0 turns it off.
     pub fn with_idle_limit(mut self, limit_s: u64) -> Self {
         self.idle_limit_ms = (limit_s > 0).then(|| limit_s.saturating_mul(1000));
         self
