@@ -52,8 +52,9 @@ pub async fn serve(
             tracing::error!(error = %e, "cannot read the stored sessions; starting without them")
         }
     }
-    let summaries = tokio::spawn(state.persistence.clone().run());
-    let expiry = tokio::spawn(state.persistence.clone().run_expiry());
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let summaries = tokio::spawn(state.persistence.clone().run(stop_rx.clone()));
+    let expiry = tokio::spawn(state.persistence.clone().run_expiry(stop_rx));
     let router = app(state.clone());
     // No TCP_NODELAY, on purpose: measured with the server soak (32 sessions, 200 WS viewers
     // on loopback), it cut the frame latency p99 from 27 ms to 3–5 ms but raised the missed
@@ -64,8 +65,14 @@ pub async fn serve(
         .with_graceful_shutdown(shutdown)
         .await
         .context("serving HTTP")?;
-    summaries.abort();
-    expiry.abort();
+    // Let a pass in flight finish (not abort it): its lease renewal must land before the
+    // release below, or the next server would find the sessions still leased.
+    let _ = stop_tx.send(true);
+    for task in [summaries, expiry] {
+        if let Err(e) = task.await {
+            tracing::error!(error = %e, "a session background task failed");
+        }
+    }
     if let Err(e) = state.persistence.release_all().await {
         tracing::error!(error = %e, "cannot store the final session summaries");
     }

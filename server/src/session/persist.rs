@@ -56,6 +56,20 @@ pub enum RestoreError {
     Storage(#[from] StorageError),
 }
 
+/// Waits for the next tick of `every`; `false` once `stop` is true (or its sender is gone).
+async fn next_period(
+    every: &mut tokio::time::Interval,
+    stop: &mut tokio::sync::watch::Receiver<bool>,
+) -> bool {
+    if *stop.borrow() {
+        return false;
+    }
+    tokio::select! {
+        _ = every.tick() => !*stop.borrow(),
+        r = stop.changed() => r.is_ok() && !*stop.borrow(),
+    }
+}
+
 /// What one restore pass did.
 #[derive(Debug, Default, PartialEq, Eq)]
 pub struct RestoreReport {
@@ -187,6 +201,7 @@ impl Persistence {
     /// At shutdown: stores the final summaries with the lease ended, so whoever starts next
     /// (this server again, or another instance) restores them at once.
     pub async fn release_all(&self) -> Result<(), StorageError> {
+        let _writing = self.writing.lock().await;
         let now = now_unix_ms();
         for s in self.sessions.list() {
             // Ended a millisecond ago: free to take by whoever starts next, even within the
@@ -310,12 +325,17 @@ impl Persistence {
     }
 
     /// The background task: every [`SAVE_PERIOD`], renew this instance's leases and restore
-    /// free summaries. Store failures are logged once per outage; the loops keep running.
-    pub async fn run(self: Arc<Self>) {
+    /// free summaries. Store failures are logged once per outage; the loops keep running
+    /// until `stop` turns true. A pass is never cut short (an aborted write could still land
+    /// after [`Self::release_all`] and leave a live lease behind), so stop it through `stop`
+    /// and await the task before releasing.
+    pub async fn run(self: Arc<Self>, mut stop: tokio::sync::watch::Receiver<bool>) {
         let mut every = tokio::time::interval(SAVE_PERIOD);
         every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         loop {
-            every.tick().await;
+            if !next_period(&mut every, &mut stop).await {
+                return;
+            }
             if self.renew_all().await.is_err() {
                 continue;
             }
@@ -345,12 +365,11 @@ impl Persistence {
         ended
     }
 
-    /// [`Self::expire_idle`] once a second, for as long as the server runs.
-    pub async fn run_expiry(self: Arc<Self>) {
+    /// [`Self::expire_idle`] once a second, until `stop` turns true (as [`Self::run`]).
+    pub async fn run_expiry(self: Arc<Self>, mut stop: tokio::sync::watch::Receiver<bool>) {
         let mut every = tokio::time::interval(std::time::Duration::from_secs(1));
         every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-        loop {
-            every.tick().await;
+        while next_period(&mut every, &mut stop).await {
             self.expire_idle().await;
         }
     }
