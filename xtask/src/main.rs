@@ -1,8 +1,10 @@
 //! vguide's task runner:
 //! - `cargo xtask run`: build the viewer and the server, start them, create a demo session;
 //! - `cargo xtask test`: everything CI checks, installing what it needs first;
-//! - `cargo xtask build-web`: the WASM viewer into `web/dist/`.
+//! - `cargo xtask build-web`: the WASM viewer into `web/dist/`;
+//! - `cargo xtask robot-data`: fetch the example-robot-data arms and print their package root.
 
+mod robot_data;
 mod run;
 mod web;
 
@@ -16,6 +18,10 @@ fn main() -> Result<()> {
         Some("test") => test(&args[1..]),
         Some("build-web") => web::build_web(),
         Some("run") => run::run_demo(&args[1..]),
+        Some("robot-data") => {
+            println!("{}", robot_data::ensure_robot_data()?.display());
+            Ok(())
+        }
         _ => {
             eprintln!(
                 "usage: cargo xtask <command>\n\n\
@@ -24,11 +30,13 @@ fn main() -> Result<()> {
                  127.0.0.1:8080 (VGUIDE_BIND), create the contour demo and print its URL;\n              \
                  extra arguments go to vguide-server\n  \
                  test        install what is missing (wasm32 target, Debian's chromium and\n              \
-                 postgresql), then fmt,\n              \
+                 postgresql, the example-robot-data wheel), then fmt,\n              \
                  clippy, wasm32 check, dependency-boundary check, docs, the viewer\n              \
                  bundle and all tests (browser tests included; the API, teaching,\n              \
                  storage and durability suites on SQLite and on a throwaway Postgres)\n  \
-                 build-web   build the WASM viewer into web/dist/"
+                 build-web   build the WASM viewer into web/dist/\n  \
+                 robot-data  fetch and unpack example-robot-data 6.0.0 (Panda, UR) into\n              \
+                 target/robot-data/ (docs/robots.md) and print its package root"
             );
             bail!("unknown or missing command")
         }
@@ -181,6 +189,8 @@ fn test(_args: &[String]) -> Result<()> {
     ensure_wasm_target()?;
     ensure_chromium()?;
     ensure_postgresql()?;
+    // The Panda and UR10 tests load their URDFs and meshes from here (docs/robots.md).
+    let robot_data = robot_data::ensure_robot_data()?;
     run(cargo().args(["fmt", "--all", "--", "--check"]))?;
     run(cargo().args([
         "clippy",
@@ -214,7 +224,9 @@ fn test(_args: &[String]) -> Result<()> {
         .env("RUSTDOCFLAGS", "-D warnings"))?;
     // The browser tests load the viewer bundle.
     web::build_web()?;
-    run(cargo().args(["test", "--workspace"]))?;
+    run(cargo()
+        .args(["test", "--workspace"])
+        .env("VGUIDE_ROBOT_DATA", &robot_data))?;
     eprintln!("xtask> all checks passed");
     Ok(())
 }
