@@ -5,8 +5,10 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Vector3, Vector6};
 use std::hint::black_box;
 use std::sync::Arc;
-use vguide_server::control::{ActiveGuide, GuideController, joint_torques};
-use vguide_server::robot::{GRAVITY_M_PER_S2, Kinematics, RobotModel, UR5E_HOME_Q};
+use vguide_server::control::{ActiveGuide, GuideController, JointState, joint_torques};
+use vguide_server::robot::{
+    GRAVITY_M_PER_S2, JointArray, JointVector, Kinematics, RobotModel, UR5E_HOME_Q,
+};
 use vguide_server::rt::{Command, ManualClock, SessionCore, SessionShared, Worker};
 use vguide_server::scenario::home_arc_guide;
 use vguide_server::sim::Sim;
@@ -49,20 +51,24 @@ fn bench(c: &mut Criterion) {
     model.forward(&UR5E_HOME_Q, &GRAVITY_M_PER_S2, &mut kin);
     ctrl.set_guide(Some(guide(&model)), &kin.world_from_tcp);
     ctrl.set_mode(Mode::Guided);
-    let dq = [0.05, -0.02, 0.03, 0.01, 0.0, 0.02];
+    let dq = [0.05, -0.02, 0.03, 0.01, 0.0, 0.02, 0.0];
     c.bench_function("tick/kinematics", |b| {
         b.iter(|| model.forward(black_box(&UR5E_HOME_Q), &GRAVITY_M_PER_S2, &mut kin))
     });
     c.bench_function("tick/controller", |b| {
         b.iter(|| {
-            let twist = kin.jacobian * Vector6::from(dq);
+            let twist = kin.jacobian * JointVector::from(dq);
             let out = ctrl
                 .update(black_box(&kin.world_from_tcp), &twist, 1e-3)
                 .unwrap();
             black_box(joint_torques(
                 &model,
                 &kin,
-                &dq,
+                &JointState {
+                    q: &UR5E_HOME_Q,
+                    dq: &dq,
+                    q_rest: &UR5E_HOME_Q,
+                },
                 &out.wrench,
                 &ctrl.gains,
                 Some(&out.wrench),
@@ -71,7 +77,7 @@ fn bench(c: &mut Criterion) {
     });
     let mut sim = Sim::new(&model, 1e-3, GRAVITY_M_PER_S2);
     sim.set_state(&UR5E_HOME_Q, &dq);
-    let tau: [f64; 6] = kin.gravity_torque.into();
+    let tau: JointArray = kin.gravity_torque.into();
     c.bench_function("tick/rapier_step", |b| {
         b.iter(|| {
             sim.step(

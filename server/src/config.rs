@@ -8,7 +8,7 @@ use std::path::PathBuf;
 /// The folder `cargo xtask build-web` writes, relative to the workspace root.
 pub const DEFAULT_WEB_DIR: &str = "web/dist";
 
-/// vguide server: a 1 kHz virtual-guide controller on a simulated 6-DOF arm, with REST,
+/// vguide server: a 1 kHz virtual-guide controller on simulated 6- or 7-joint arms, with REST,
 /// WebSocket and the web viewer.
 #[derive(Clone, Debug, Parser)]
 #[command(name = "vguide-server", version, about)]
@@ -69,6 +69,21 @@ pub struct Config {
     /// Log filter (`RUST_LOG` syntax), e.g. `info,vguide_server=debug`.
     #[arg(long, env = "VGUIDE_LOG", default_value = "info")]
     pub log: String,
+    /// A robot for the catalogue, `NAME=PATH.urdf[:TIP_LINK]` (repeatable; the built-in
+    /// `ur5e` is always there and the default). docs/robots.md says how a URDF is read.
+    #[arg(long = "robot", env = "VGUIDE_ROBOTS", value_delimiter = ',')]
+    pub robots: Vec<crate::robot::catalogue::RobotSpec>,
+    /// A folder `package://` and relative mesh paths are also looked up in (repeatable).
+    #[arg(long = "robot-path", env = "VGUIDE_ROBOT_PATH", value_delimiter = ',')]
+    pub robot_paths: Vec<PathBuf>,
+    /// A robot's home configuration, `NAME=q1,…,qn` rad (repeatable; otherwise the search
+    /// of docs/robots.md "Home configuration").
+    #[arg(long = "robot-home", env = "VGUIDE_ROBOT_HOME", value_delimiter = ';')]
+    pub robot_homes: Vec<crate::robot::catalogue::HomeSpec>,
+    /// What a missing visual mesh means: `error` (a startup error naming the file and the
+    /// link), `collision` (draw the link's collision geometry) or `primitive`.
+    #[arg(long, env = "VGUIDE_ROBOT_MISSING_MESHES", default_value = "error")]
+    pub robot_missing_meshes: crate::robot::urdf::MissingMeshes,
 }
 
 impl Config {
@@ -77,6 +92,18 @@ impl Config {
         self.database_url
             .clone()
             .unwrap_or_else(|| format!("sqlite://{}", self.db.display()))
+    }
+
+    /// The robot catalogue this configuration names (a startup error if a URDF is bad).
+    pub fn load_robots(
+        &self,
+    ) -> Result<crate::robot::catalogue::Robots, crate::robot::catalogue::CatalogueError> {
+        crate::robot::catalogue::Robots::load(
+            &self.robots,
+            &self.robot_homes,
+            &self.robot_paths,
+            self.robot_missing_meshes,
+        )
     }
 
     /// This server as the store knows it, once it listens on `bound`.
@@ -125,6 +152,10 @@ impl Config {
             advertise_url: None,
             instance_id: None,
             log: "warn".into(),
+            robots: Vec::new(),
+            robot_paths: Vec::new(),
+            robot_homes: Vec::new(),
+            robot_missing_meshes: Default::default(),
         }
     }
 }

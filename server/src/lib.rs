@@ -43,7 +43,8 @@ pub async fn serve(
         .await
         .with_context(|| format!("opening the database {}", storage::redact(&url)))?;
     let instance = config.instance(listener.local_addr().context("the bound address")?);
-    let state = AppInner::new(config, storage.clone(), instance)
+    let robots = config.load_robots().context("loading the robots")?;
+    let state = AppInner::new(config, robots, storage.clone(), instance)
         .context("starting the real-time workers")?;
     // Sessions from before a restart come back before the first request is answered.
     match state.persistence.restore_free().await {

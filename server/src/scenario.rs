@@ -16,7 +16,7 @@
 //! −z (0 = pointing straight down, 90° = horizontal); the rule is δ = 45°, and δ_RMSE is the
 //! RMS of δ − 45° over the guide sampled every 0.5 mm (Sec. 8.3).
 
-use crate::robot::{DOF, RobotModel, UR5E_HOME_Q};
+use crate::robot::{JointArray, RobotModel, UR5E_HOME_Q};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use vguide_shared::protocol::{Board, GuideMetrics, ReferenceSample, Scenario, ScenarioSummary};
 use vguide_shared::{XSpline, quat};
@@ -36,7 +36,10 @@ pub struct ScenarioDef {
     /// Dense reference (every 0.5 mm).
     pub reference: Vec<ReferenceSample>,
     pub board: Board,
-    pub start_q: [f64; DOF],
+    pub start_q: JointArray,
+    /// The robot whose workspace the board is placed in; sessions on another robot are
+    /// refused (docs/robots.md "Scenarios").
+    pub robot: String,
 }
 
 /// The ideal tool orientation for a unit tangent `t` (see the module docs).
@@ -121,6 +124,7 @@ impl ScenarioDef {
                 orientation: [1.0, 0.0, 0.0, 0.0],
             },
             start_q,
+            robot: crate::robot::catalogue::DEFAULT_ROBOT.into(),
         }
     }
 
@@ -143,7 +147,8 @@ impl ScenarioDef {
             description: self.description.clone(),
             reference,
             board: self.board,
-            start_q: self.start_q,
+            start_q: self.start_q[..6].to_vec(),
+            robots: vec![self.robot.clone()],
         }
     }
 

@@ -1,4 +1,4 @@
-//! Rigid-body simulation of a 6-revolute serial arm on rapier3d-f64 (reduced-coordinate multibody).
+//! Rigid-body simulation of a 6- or 7-revolute serial arm on rapier3d-f64 (reduced-coordinate multibody).
 //!
 //! Rapier's public math is glam (`DVec3`, `DQuat`, `DPose3` via glamx); this module speaks
 //! nalgebra and converts at the boundary (`From` impls from glamx's / nalgebra's `convert-glam033`).
@@ -24,11 +24,13 @@ use rapier3d_f64::prelude::{
     MultibodyJointHandle, PhysicsWorld, RigidBodyBuilder, RigidBodyHandle,
 };
 
-use crate::robot::{DOF as NJ, RobotModel};
+use crate::robot::{JointArray, MAX_DOF as NJ, RobotModel};
 
 /// The simulated arm.
 pub struct Sim {
     world: PhysicsWorld,
+    /// Joints of the arm (6 or 7); arrays below are sized for [`NJ`], entries past `n` unused.
+    n: usize,
     /// Handle of the first joint (any joint handle identifies the multibody).
     mb_handle: MultibodyJointHandle,
     bodies: [RigidBodyHandle; NJ],
@@ -87,8 +89,9 @@ impl Sim {
 
         let mut parent = base;
         let mut world_from_parent = Isometry3::identity();
+        let n = model.dof();
         let mut bodies = [base; NJ];
-        let mut handles = Vec::with_capacity(NJ);
+        let mut handles = Vec::with_capacity(n);
         let mut axis = [Vector3::zeros(); NJ];
         for (k, (l, b)) in model.joints.iter().zip(&model.bodies).enumerate() {
             let a = l.axis.into_inner();
@@ -126,23 +129,27 @@ impl Sim {
         }
 
         let mb_handle = handles[0];
-        let link_ids: [usize; NJ] =
-            std::array::from_fn(|k| world.multibody_joints.get(handles[k]).unwrap().1);
+        let link_ids: [usize; NJ] = std::array::from_fn(|k| {
+            handles
+                .get(k)
+                .map_or(0, |h| world.multibody_joints.get(*h).unwrap().1)
+        });
         let mut sim = Sim {
             world,
+            n,
             mb_handle,
             bodies,
             link_ids,
             dof: [0; NJ],
             axis,
-            last_com: model.bodies[NJ - 1].com_m,
+            last_com: model.bodies[n - 1].com_m,
         };
         {
             let (mb, _) = sim.world.multibody_joints.get_mut(mb_handle).unwrap();
             // Resolves the root type: fixed base => the 6 root DoFs disappear.
             mb.forward_kinematics(&sim.world.bodies, true);
-            assert_eq!(mb.ndofs(), NJ, "root of the multibody is not fixed");
-            for k in 0..NJ {
+            assert_eq!(mb.ndofs(), n, "root of the multibody is not fixed");
+            for k in 0..n {
                 sim.dof[k] = mb.link(link_ids[k]).unwrap().assembly_id();
             }
             for (k, l) in model.joints.iter().enumerate() {
@@ -163,17 +170,18 @@ impl Sim {
     }
 
     /// Sets joint positions and velocities; link poses are updated immediately.
-    pub fn set_state(&mut self, q: &[f64; 6], dq: &[f64; 6]) {
+    pub fn set_state(&mut self, q: &JointArray, dq: &JointArray) {
+        let n = self.n;
         let (mb, _) = self.world.multibody_joints.get_mut(self.mb_handle).unwrap();
         let mut disp = [0.0; NJ];
-        for k in 0..NJ {
+        for k in 0..n {
             let cur = mb.link(self.link_ids[k]).unwrap().joint().coords()[3];
             disp[self.dof[k]] = q[k] - cur;
         }
-        mb.apply_displacements(&disp);
+        mb.apply_displacements(&disp[..n]);
         {
             let mut v = mb.generalized_velocity_mut();
-            for k in 0..NJ {
+            for k in 0..n {
                 v[self.dof[k]] = dq[k];
             }
         }
@@ -181,17 +189,25 @@ impl Sim {
         mb.update_rigid_bodies(&mut self.world.bodies, true);
     }
 
-    pub fn q(&self) -> [f64; 6] {
+    /// Joint angles, rad (entries past the dof: 0).
+    pub fn q(&self) -> JointArray {
         let mb = self.mb();
-        std::array::from_fn(|k| mb.link(self.link_ids[k]).unwrap().joint().coords()[3])
+        std::array::from_fn(|k| {
+            if k < self.n {
+                mb.link(self.link_ids[k]).unwrap().joint().coords()[3]
+            } else {
+                0.0
+            }
+        })
     }
 
-    pub fn dq(&self) -> [f64; 6] {
+    /// Joint speeds, rad/s (entries past the dof: 0).
+    pub fn dq(&self) -> JointArray {
         let v = self.mb().generalized_velocity();
-        std::array::from_fn(|k| v[self.dof[k]])
+        std::array::from_fn(|k| if k < self.n { v[self.dof[k]] } else { 0.0 })
     }
 
-    /// World pose of link i's frame (i in 0..6).
+    /// World pose of link i's frame (i in 0..dof).
     pub fn link_pose(&self, i: usize) -> Isometry3<f64> {
         (*self.mb().link(self.link_ids[i]).unwrap().local_to_world()).into()
     }
@@ -199,18 +215,25 @@ impl Sim {
     /// One step: joint torques tau (N·m) and an external wrench on the last link: force (N, world) applied at point (m, world), plus a pure torque (N·m, world).
     pub fn step(
         &mut self,
-        tau: &[f64; 6],
+        tau: &JointArray,
         force_n: Vector3<f64>,
         at_point_m: Vector3<f64>,
         torque_n_m: Vector3<f64>,
     ) {
-        let poses: [Isometry3<f64>; NJ] = std::array::from_fn(|k| self.link_pose(k));
-        for &h in &self.bodies {
+        let n = self.n;
+        let poses: [Isometry3<f64>; NJ] = std::array::from_fn(|k| {
+            if k < n {
+                self.link_pose(k)
+            } else {
+                Isometry3::identity()
+            }
+        });
+        for &h in &self.bodies[..n] {
             let rb = &mut self.world.bodies[h];
             rb.reset_forces(false);
             rb.reset_torques(false);
         }
-        for k in 0..NJ {
+        for k in 0..n {
             let z = poses[k].rotation * self.axis[k];
             let t = v3(z * tau[k]);
             self.world.bodies[self.bodies[k]].add_torque(t, true);
@@ -219,23 +242,23 @@ impl Sim {
             }
         }
         // Wrench on the last link, reduced to its COM (where rapier applies body forces).
-        let com = poses[NJ - 1] * nalgebra::Point3::from(self.last_com);
+        let com = poses[n - 1] * nalgebra::Point3::from(self.last_com);
         let torque = torque_n_m + (at_point_m - com.coords).cross(&force_n);
-        let last = &mut self.world.bodies[self.bodies[NJ - 1]];
+        let last = &mut self.world.bodies[self.bodies[n - 1]];
         last.add_force(v3(force_n), true);
         last.add_torque(v3(torque), true);
         self.world.step();
     }
 
     /// Multibody DoF Coulomb friction bounds currently used by rapier, N·m (for checks).
-    pub fn frictions(&self) -> [f64; 6] {
+    pub fn frictions(&self) -> JointArray {
         let f = self.mb().frictions();
-        std::array::from_fn(|k| f[self.dof[k]])
+        std::array::from_fn(|k| if k < self.n { f[self.dof[k]] } else { 0.0 })
     }
 
     /// Multibody DoF damping currently used by rapier (for checks).
-    pub fn damping(&self) -> [f64; 6] {
+    pub fn damping(&self) -> JointArray {
         let d = self.mb().damping();
-        std::array::from_fn(|k| d[self.dof[k]])
+        std::array::from_fn(|k| if k < self.n { d[self.dof[k]] } else { 0.0 })
     }
 }

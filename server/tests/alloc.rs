@@ -2,14 +2,16 @@
 //! controller's own work, and around whole ticks compared with Rapier's `step` alone.
 #![allow(unsafe_code)]
 
-use nalgebra::{Vector3, Vector6};
+use nalgebra::Vector3;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::Arc;
 use vguide_server::control::{
-    ActiveGuide, GuideController, HandModel, OperatorAction, joint_torques,
+    ActiveGuide, GuideController, HandModel, JointState, OperatorAction, joint_torques,
 };
-use vguide_server::robot::{GRAVITY_M_PER_S2, Kinematics, RobotModel, UR5E_HOME_Q};
+use vguide_server::robot::{
+    GRAVITY_M_PER_S2, JointArray, JointVector, Kinematics, MAX_DOF, RobotModel, UR5E_HOME_Q,
+};
 use vguide_server::rt::{Command, ManualClock, SessionCore, SessionShared, Worker};
 use vguide_server::sim::Sim;
 use vguide_shared::protocol::{Gains, GuideRef, HandPose, Mode};
@@ -83,13 +85,17 @@ fn controller_kinematics_and_operator_do_not_allocate() {
         for k in 0..1000 {
             q[0] = UR5E_HOME_Q[0] + 1e-4 * k as f64;
             model.forward(&q, &GRAVITY_M_PER_S2, &mut kin);
-            let twist = kin.jacobian * Vector6::from([0.01; 6]);
+            let twist = kin.jacobian * JointVector::from([0.01; MAX_DOF]);
             let w = op.wrench(&hand, &kin.world_from_tcp, &twist);
             let out = ctrl.update(&kin.world_from_tcp, &twist, 1e-3).unwrap();
             let tau = joint_torques(
                 &model,
                 &kin,
-                &[0.01; 6],
+                &JointState {
+                    q: &q,
+                    dq: &[0.01; MAX_DOF],
+                    q_rest: &UR5E_HOME_Q,
+                },
                 &(out.wrench + w * 0.0),
                 &ctrl.gains,
                 Some(&w),
@@ -130,9 +136,9 @@ fn a_tick_allocates_only_inside_rapier() {
     // Rapier alone, same robot at rest.
     let mut sim = Sim::new(&model, 1e-3, GRAVITY_M_PER_S2);
     let mut kin = Kinematics::default();
-    sim.set_state(&UR5E_HOME_Q, &[0.0; 6]);
+    sim.set_state(&UR5E_HOME_Q, &[0.0; MAX_DOF]);
     model.forward(&UR5E_HOME_Q, &GRAVITY_M_PER_S2, &mut kin);
-    let tau: [f64; 6] = kin.gravity_torque.into();
+    let tau: JointArray = kin.gravity_torque.into();
     for _ in 0..200 {
         sim.step(&tau, Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
     }

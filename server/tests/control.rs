@@ -453,12 +453,13 @@ fn armature_bound_and_instability_without_it() {
         model.forward(&UR5E_HOME_Q, &Vector3::zeros(), &mut kin);
         let k = nalgebra::Matrix6::from_diagonal(&Vector6::from(gains.stiffness));
         let b = nalgebra::Matrix6::from_diagonal(&Vector6::from(gains.damping));
-        let kq = kin.jacobian.transpose() * k * kin.jacobian;
-        let bq = kin.jacobian.transpose() * b * kin.jacobian;
+        let j6 = kin.jacobian.fixed_columns::<6>(0).into_owned();
+        let kq = j6.transpose() * k * j6;
+        let bq = j6.transpose() * b * j6;
         (0..6)
             .map(|i| {
-                sim.set_state(&UR5E_HOME_Q, &[0.0; 6]);
-                let mut tau = [0.0; 6];
+                sim.set_state(&UR5E_HOME_Q, &[0.0; 7]);
+                let mut tau = [0.0; 7];
                 tau[i] = 1.0;
                 sim.step(&tau, Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
                 let inertia = dt / sim.dq()[i];

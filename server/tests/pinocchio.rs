@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix6, Quaternion, UnitQuaternion, Vector3, Vector6};
 use serde::Deserialize;
-use vguide_server::robot::{GRAVITY_M_PER_S2, Kinematics, RobotModel};
+use vguide_server::robot::{GRAVITY_M_PER_S2, JointVector, Kinematics, RobotModel, pad};
 use vguide_server::sim::Sim;
 
 #[derive(Deserialize)]
@@ -44,9 +44,14 @@ fn load(name: &str) -> (RobotModel, Fixture) {
     let mut model = RobotModel::from_urdf(&urdf, &fx.tip_frame, fx.tcp_offset_m).unwrap();
     // Pinocchio's ABA is rigid-body dynamics: the joint friction vguide adds to these URDFs
     // (docs/architecture.md §4) would hold the arm at rest against part of the torques.
-    for j in &mut model.joints {
+    for (j, a) in model.joints.iter_mut().zip(fx.armature) {
         j.friction_n_m = 0.0;
         j.damping_n_m_s_per_rad = 0.0;
+        // That URDF has no `<vguide_drive>`: vguide derives an armature (docs/robots.md
+        // "Armature"); the fixture's numbers are for the one it records (none).
+        if name != "ur5e" {
+            j.armature_kg_m2 = a;
+        }
     }
     (model, fx)
 }
@@ -64,7 +69,7 @@ fn fk_jacobian_gravity_match_pinocchio() {
         let mut kin = Kinematics::default();
         let mut worst = [0.0f64; 4];
         for s in &fx.samples {
-            model.forward(&s.q, &GRAVITY_M_PER_S2, &mut kin);
+            model.forward(&pad(&s.q), &GRAVITY_M_PER_S2, &mut kin);
             let p = kin.world_from_tcp.translation.vector;
             worst[0] = worst[0].max((p - Vector3::from(s.tcp_position)).amax());
             let o = s.tcp_orientation_wxyz;
@@ -76,8 +81,10 @@ fn fk_jacobian_gravity_match_pinocchio() {
                 worst[0] = worst[0].max((o - Vector3::from(*jo)).amax());
             }
             let je = Matrix6::from_fn(|r, c| s.jacobian[r][c]);
-            worst[2] = worst[2].max((kin.jacobian - je).amax());
-            worst[3] = worst[3].max((kin.gravity_torque - Vector6::from(s.gravity_torque)).amax());
+            worst[2] = worst[2].max((kin.jacobian.fixed_columns::<6>(0) - je).amax());
+            worst[3] = worst[3].max(
+                (kin.gravity_torque.fixed_rows::<6>(0) - Vector6::from(s.gravity_torque)).amax(),
+            );
         }
         eprintln!(
             "{name}: max |Δp| {:.1e} m, |Δθ| {:.1e} rad, |ΔJ| {:.1e}, |Δg| {:.1e} N·m",
@@ -102,9 +109,14 @@ fn simulated_dynamics_at_rest_match_pinocchio() {
                 .lu()
                 .solve(&(Vector6::from(s.tau) - Vector6::from(s.gravity_torque)))
                 .unwrap();
-            sim.set_state(&s.q, &[0.0; 6]);
-            sim.step(&s.tau, Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
-            let dq = Vector6::from(sim.dq());
+            sim.set_state(&pad(&s.q), &[0.0; 7]);
+            sim.step(
+                &pad(&s.tau),
+                Vector3::zeros(),
+                Vector3::zeros(),
+                Vector3::zeros(),
+            );
+            let dq = JointVector::from(sim.dq()).fixed_rows::<6>(0).into_owned();
             let rel = ((dq / dt) - ddq).amax() / ddq.amax().max(1.0);
             worst = worst.max(rel);
         }
@@ -122,22 +134,24 @@ fn tcp_wrench_acts_through_the_jacobian_transpose() {
     let mut kin = Kinematics::default();
     let w = Vector6::new(5.0, -3.0, 8.0, 0.4, -0.2, 0.3);
     for s in fx.samples.iter().take(10) {
-        model.forward(&s.q, &GRAVITY_M_PER_S2, &mut kin);
+        model.forward(&pad(&s.q), &GRAVITY_M_PER_S2, &mut kin);
         let m = Matrix6::from_fn(|r, c| s.mass_matrix[r][c]);
-        let tau_ext = kin.jacobian.transpose() * w;
+        let tau_ext = (kin.jacobian.transpose() * w)
+            .fixed_rows::<6>(0)
+            .into_owned();
         let ddq = m
             .lu()
             .solve(&(tau_ext - Vector6::from(s.gravity_torque)))
             .unwrap();
-        sim.set_state(&s.q, &[0.0; 6]);
+        sim.set_state(&pad(&s.q), &[0.0; 7]);
         let p = kin.world_from_tcp.translation.vector;
         sim.step(
-            &[0.0; 6],
+            &[0.0; 7],
             w.fixed_rows::<3>(0).into(),
             p,
             w.fixed_rows::<3>(3).into(),
         );
-        let got = Vector6::from(sim.dq()) / dt;
+        let got = JointVector::from(sim.dq()).fixed_rows::<6>(0) / dt;
         assert!(
             (got - ddq).amax() <= 1e-9 * ddq.amax().max(1.0),
             "{got} vs {ddq}"

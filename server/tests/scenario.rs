@@ -3,7 +3,7 @@
 //! known.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use vguide_server::robot::{DOF, Kinematics, RobotModel};
+use vguide_server::robot::{Kinematics, RobotModel};
 use vguide_server::scenario::{ScenarioDef, TOOL_ANGLE_RAD, rule_orientation, tool_angle};
 use vguide_shared::protocol::ReferenceSample;
 use vguide_shared::{GuideSpec, KeyPoint, XSpline, quat};
@@ -192,7 +192,7 @@ fn the_default_arm_reaches_the_whole_path_within_its_joint_limits() {
         assert!((kin.world_from_tcp.translation.vector - p(r)).norm() < 1e-5);
         assert!(kin.world_from_tcp.rotation.angle_to(&q(r)) < 1e-5);
         // Same branch all along: no joint jumps between samples ≤ 5 mm apart.
-        let jump = (0..DOF)
+        let jump = (0..model.dof())
             .map(|j| (sol[j] - prev[j]).abs())
             .fold(0.0, f64::max);
         assert!(

@@ -243,10 +243,13 @@ pub struct SessionState {
     pub guide: Option<GuideRef>,
     pub tick: u64,
     pub time_s: f64,
-    /// Joint angles, rad.
-    pub q: [f64; 6],
+    /// The session's robot (`GET /api/v1/robots/{name}`).
+    #[serde(default)]
+    pub robot: String,
+    /// Joint angles, rad (one per joint of the robot: 6 or 7).
+    pub q: Vec<f64>,
     /// Joint speeds, rad/s.
-    pub dq: [f64; 6],
+    pub dq: Vec<f64>,
     /// TCP pose, world_from_tool.
     pub tool: WirePose,
     /// TCP twist `[v; ω]`, world.
@@ -266,7 +269,7 @@ pub struct SessionState {
     pub faults: Vec<Fault>,
     /// Total faults since the session started.
     pub fault_count: u64,
-    /// world_from_link of the six moving links (for drawing the arm).
+    /// world_from_link of the moving links, one per joint (for drawing the arm).
     pub links: Vec<WirePose>,
     /// The recording in progress, if any.
     pub recording: Option<RecordingState>,
@@ -569,6 +572,9 @@ pub struct CreateSession {
     /// A built-in scenario (e.g. `contour`): sets the start pose and enables metrics.
     #[serde(default)]
     pub scenario: Option<String>,
+    /// The robot (`GET /api/v1/robots`); the server's default (`ur5e`) if absent.
+    #[serde(default)]
+    pub robot: Option<String>,
 }
 
 /// `POST /api/v1/sessions` response.
@@ -609,19 +615,20 @@ pub struct AttachGuide {
 }
 
 /// `POST …/reset`: put the arm at rest in a configuration (default: the scenario's or home).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct ResetRequest {
+    /// One angle per joint of the session's robot, rad.
     #[serde(default)]
-    pub q: Option<[f64; 6]>,
+    pub q: Option<Vec<f64>>,
 }
 
 /// A primitive shape of the robot, in its link frame.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RobotShape {
-    /// 0 = fixed base (world), i = moving link i (1 ‥ 6), matching `SessionState.links[i − 1]`.
+    /// 0 = fixed base (world), i = moving link i (1 ‥ n), matching `SessionState.links[i − 1]`.
     pub link: usize,
     /// Pose of the shape in the link frame.
     pub origin: WirePose,
@@ -633,15 +640,58 @@ pub struct RobotShape {
     pub rgba: [f32; 4],
 }
 
-/// `GET /api/v1/robot`: what the viewer needs to draw the arm.
+/// `GET /api/v1/robot` (the default robot) and the WS `hello`: what the viewer needs to
+/// draw the session's arm.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RobotDescription {
+    /// The robot's name in the server's catalogue (`GET /api/v1/robots`).
     pub name: String,
+    /// Joints of the chain (6 or 7): the length of `q` and `dq` in the state frames.
+    #[serde(default = "six")]
+    pub dof: usize,
     pub joint_names: Vec<String>,
     pub shapes: Vec<RobotShape>,
     /// TCP in the last link frame.
     pub tcp_in_last_link: WirePose,
+}
+
+fn six() -> usize {
+    6
+}
+
+/// One joint of a robot's chain, as `GET /api/v1/robots` lists it. Limits a URDF leaves
+/// open (a continuous joint, no effort or velocity limit) are `null`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RobotJoint {
+    pub name: String,
+    pub lower_rad: Option<f64>,
+    pub upper_rad: Option<f64>,
+    pub velocity_rad_per_s: Option<f64>,
+    pub effort_n_m: Option<f64>,
+}
+
+/// `GET /api/v1/robots[/{name}]`: a robot of the server's catalogue.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RobotInfo {
+    /// The name sessions ask for (`POST /api/v1/sessions {"robot": …}`).
+    pub name: String,
+    /// Joints of the chain: 6 or 7.
+    pub dof: usize,
+    /// The URDF root link (the world frame).
+    pub base_link: String,
+    /// The tool link.
+    pub tip_link: String,
+    pub joints: Vec<RobotJoint>,
+    /// Where sessions without a scenario start, rad (`--robot-home`, else the documented
+    /// default search, docs/robots.md).
+    pub home_q: Vec<f64>,
+    /// The joints off the chain and the value each is held at (rad or m).
+    pub locked_joints: Vec<(String, f64)>,
+    /// Whether this is the server's default robot.
+    pub default: bool,
 }
 
 /// A built-in task with its reference path (paper Sec. 8).
@@ -654,8 +704,11 @@ pub struct Scenario {
     pub reference: Vec<ReferenceSample>,
     /// The board the part sits on: centre, size and orientation (`[w, x, y, z]`).
     pub board: Board,
-    /// Where sessions of this scenario start.
-    pub start_q: [f64; 6],
+    /// Where sessions of this scenario start, rad.
+    pub start_q: Vec<f64>,
+    /// The robots the task is laid out for (the board is placed in their workspace).
+    #[serde(default)]
+    pub robots: Vec<String>,
 }
 
 /// A reference sample: position, unit tangent and the ideal tool orientation `[w, x, y, z]`.

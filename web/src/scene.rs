@@ -271,6 +271,7 @@ mod tests {
         let mut m = fixtures::operator();
         m.robot = Some(vguide_shared::protocol::RobotDescription {
             name: "r".into(),
+            dof: 6,
             joint_names: Vec::new(),
             shapes: Vec::new(),
             tcp_in_last_link: KeyPoint {

@@ -3,6 +3,7 @@
 
 use super::AppState;
 use super::error::ApiError;
+use super::error::ErrorBody;
 use super::extract::ApiPath;
 use axum::Json;
 use axum::Router;
@@ -14,7 +15,7 @@ use std::path::Path;
 use tower_http::services::{ServeDir, ServeFile};
 use utoipa::OpenApi;
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
-use vguide_shared::protocol::{RobotDescription, Scenario, ScenarioSummary};
+use vguide_shared::protocol::{RobotDescription, RobotInfo, Scenario, ScenarioSummary};
 
 /// The OpenAPI 3.1 document, generated from the handlers and types.
 #[derive(OpenApi)]
@@ -38,7 +39,7 @@ use vguide_shared::protocol::{RobotDescription, Scenario, ScenarioSummary};
         super::sessions::set_guide, super::sessions::set_operator, super::sessions::set_gains,
         super::sessions::reset, super::teach::record, super::teach::finish, super::teach::cancel, super::teach::stop_sampling,
         super::ws::upgrade,
-        robot, scenarios, scenario, healthz, metrics,
+        robot, robots, robot_named, scenarios, scenario, healthz, metrics,
     ),
     components(schemas(
         vguide_shared::protocol::ServerMessage, vguide_shared::protocol::ClientMessage,
@@ -74,6 +75,8 @@ pub fn api_routes() -> Router<AppState> {
         .route("/openapi.json", get(openapi))
         .route("/docs", get(docs))
         .route("/robot", get(robot))
+        .route("/robots", get(robots))
+        .route("/robots/{name}", get(robot_named))
         .route("/scenarios", get(scenarios))
         .route("/scenarios/{name}", get(scenario))
 }
@@ -109,10 +112,40 @@ async fn docs() -> Html<&'static str> {
     Html(include_str!("docs.html"))
 }
 
-/// The robot the sessions simulate: joint names and primitive shapes per link.
+/// The default robot as the viewer draws it: joint names and shapes per link (a session's
+/// own robot comes in its WebSocket `hello`).
 #[utoipa::path(get, path = "/api/v1/robot", tag = "meta", responses((status = 200, body = RobotDescription)))]
 pub async fn robot(State(state): State<AppState>) -> Json<RobotDescription> {
-    Json(state.robot_description.clone())
+    Json(state.robots.default_robot().description.clone())
+}
+
+/// The server's robots (`--robot`): chain, joint limits, home configuration.
+#[utoipa::path(get, path = "/api/v1/robots", tag = "meta", responses((status = 200, body = Vec<RobotInfo>)))]
+pub async fn robots(State(state): State<AppState>) -> Json<Vec<RobotInfo>> {
+    let default = state.robots.default_robot().name.clone();
+    Json(
+        state
+            .robots
+            .list()
+            .iter()
+            .map(|r| r.info(r.name == default))
+            .collect(),
+    )
+}
+
+/// One robot of the catalogue.
+#[utoipa::path(get, path = "/api/v1/robots/{name}", tag = "meta", params(("name" = String, Path)),
+    responses((status = 200, body = RobotInfo), (status = 404, body = ErrorBody)))]
+pub async fn robot_named(
+    State(state): State<AppState>,
+    ApiPath(name): ApiPath<String>,
+) -> Result<Json<RobotInfo>, ApiError> {
+    let default = state.robots.default_robot().name.clone();
+    let r = state
+        .robots
+        .get(&name)
+        .ok_or_else(|| ApiError::not_found(format!("robot `{name}` not found")))?;
+    Ok(Json(r.info(r.name == default)))
 }
 
 /// Built-in scenarios.

@@ -18,7 +18,7 @@ use crate::compute::Compute;
 use crate::config::Config;
 use crate::guides::Guides;
 use crate::metrics::Metrics;
-use crate::robot::{RobotModel, Shape};
+use crate::robot::catalogue::Robots;
 use crate::scenario::Scenarios;
 use crate::session::{Instance, Persistence, SessionManager};
 use crate::storage::Storage;
@@ -30,8 +30,6 @@ use axum::response::Response;
 use error::ApiError;
 use std::sync::Arc;
 use std::time::Instant;
-use vguide_shared::KeyPoint;
-use vguide_shared::protocol::{RobotDescription, RobotShape};
 
 /// Everything handlers share.
 pub struct AppInner {
@@ -42,8 +40,8 @@ pub struct AppInner {
     /// The session summaries in the store (restart and takeover).
     pub persistence: Arc<Persistence>,
     pub teaching: Teaching,
-    pub robot: Arc<RobotModel>,
-    pub robot_description: RobotDescription,
+    /// The server's robots (`--robot`); the first is the default.
+    pub robots: Robots,
     pub scenarios: Scenarios,
     pub metrics: Metrics,
     pub started: Instant,
@@ -55,17 +53,17 @@ pub struct AppInner {
 pub type AppState = Arc<AppInner>;
 
 impl AppInner {
-    /// Builds the state: default robot, scenarios, real-time workers, the domain services.
+    /// Builds the state: robots, scenarios, real-time workers, the domain services.
     pub fn new(
         config: Config,
+        robots: Robots,
         storage: Arc<dyn Storage>,
         instance: Instance,
     ) -> std::io::Result<AppState> {
-        let robot = Arc::new(RobotModel::ur5e());
         let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
         let workers = config.rt_workers.unwrap_or(cores);
         let sessions = Arc::new(
-            SessionManager::new(robot.clone(), config.max_sessions, workers)?
+            SessionManager::new(config.max_sessions, workers)?
                 .with_idle_limit(config.session_idle_s),
         );
         let guides = Arc::new(Guides::new(
@@ -73,23 +71,23 @@ impl AppInner {
             sessions.clone(),
             Compute::new(cores),
         ));
-        let scenarios = Scenarios::builtin(&robot);
+        let scenarios = Scenarios::builtin(&robots.default_robot().model);
         let known_hosts = host::known_names(Some(&instance.url), &config.allowed_origins);
         let persistence = Arc::new(Persistence::new(
             storage.clone(),
             sessions.clone(),
             guides.clone(),
             scenarios.clone(),
+            robots.clone(),
             instance,
             config.api_token.is_some(),
         ));
         Ok(Arc::new(Self {
-            robot_description: describe_robot(&robot),
             scenarios,
             persistence,
             teaching: Teaching::new(guides.clone(), storage.clone()),
             guides,
-            robot,
+            robots,
             sessions,
             storage,
             config,
@@ -97,40 +95,6 @@ impl AppInner {
             started: Instant::now(),
             known_hosts,
         }))
-    }
-}
-
-fn describe_robot(m: &RobotModel) -> RobotDescription {
-    RobotDescription {
-        name: m.name.clone(),
-        joint_names: m.joints.iter().map(|j| j.name.clone()).collect(),
-        shapes: m
-            .visuals
-            .iter()
-            .map(|v| {
-                let (shape, size_m) = match v.shape {
-                    Shape::Box { size_m } => ("box", size_m),
-                    Shape::Cylinder { radius_m, length_m } => {
-                        ("cylinder", [radius_m, length_m, 0.0])
-                    }
-                    Shape::Sphere { radius_m } => ("sphere", [radius_m, 0.0, 0.0]),
-                };
-                RobotShape {
-                    link: v.frame,
-                    origin: KeyPoint::new(
-                        v.frame_from_shape.translation.vector,
-                        *v.frame_from_shape.rotation.quaternion(),
-                    ),
-                    shape: shape.into(),
-                    size_m,
-                    rgba: v.rgba,
-                }
-            })
-            .collect(),
-        tcp_in_last_link: {
-            let t = m.last_from_tip * m.tip_from_tcp;
-            KeyPoint::new(t.translation.vector, *t.rotation.quaternion())
-        },
     }
 }
 

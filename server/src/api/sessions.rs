@@ -32,7 +32,7 @@ pub fn routes() -> Router<AppState> {
         .route("/sessions/{id}/reset", post(reset))
 }
 
-/// Create a session (default robot at its start pose, paused on a manual clock or running at
+/// Create a session (its robot — the default unless `robot` names one of `GET /api/v1/robots` — at its start pose, paused on a manual clock or running at
 /// 1 kHz in real time).
 #[utoipa::path(post, path = "/api/v1/sessions", tag = "sessions", request_body = CreateSession,
     responses((status = 201, body = SessionCreated), (status = 422, body = ErrorBody),
@@ -61,6 +61,18 @@ pub async fn create_session(
         ),
         None => None,
     };
+    let robot = match &req.robot {
+        Some(name) => state.robots.get(name).ok_or_else(|| {
+            ApiError::field(
+                "robot",
+                format!(
+                    "no robot `{name}` on this server (it has: {})",
+                    state.robots.names().join(", ")
+                ),
+            )
+        })?,
+        None => state.robots.default_robot(),
+    };
     if req.version.is_some() && req.guide_id.is_none() {
         return Err(ApiError::field("version", "`version` needs `guide_id`"));
     }
@@ -77,6 +89,7 @@ pub async fn create_session(
         identity,
         initial_q: None,
         guide_writer,
+        robot,
     })?;
     if let Some(g) = guide {
         let mut teach = s.teach.lock().await;
@@ -245,12 +258,13 @@ pub async fn set_gains(
     request_body = ResetRequest, security(("operator_token" = [])),
     responses((status = 200, body = SessionState), (status = 422, body = ErrorBody)))]
 pub async fn reset(
-    State(state): State<AppState>,
     Operator(s): Operator,
     OptionalJson(req): OptionalJson<ResetRequest>,
 ) -> Result<Json<SessionState>, ApiError> {
-    let q = req.q.unwrap_or(s.start_q);
-    check_configuration(&state.robot, &q)?;
+    let q = match &req.q {
+        Some(q) => check_configuration(&s.robot.model, q)?,
+        None => s.start_q,
+    };
     s.send(Command::SetOperator(OperatorAction::Released))?;
     command(&s, Command::SetConfiguration(q)).await
 }

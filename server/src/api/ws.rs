@@ -122,7 +122,7 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
         session: s.id.clone(),
         can_control: access == Access::Operator,
         rate_hz: rate,
-        robot: state.robot_description.clone(),
+        robot: s.robot.description.clone(),
         guide: s
             .teach
             .lock()

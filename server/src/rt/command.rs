@@ -3,7 +3,7 @@
 
 use super::FAULTS_KEPT;
 use crate::control::{ActiveGuide, OperatorAction};
-use crate::robot::DOF;
+use crate::robot::{JointArray, MAX_DOF};
 use nalgebra::Isometry3;
 use std::sync::Arc;
 use vguide_shared::KeyPoint;
@@ -17,8 +17,9 @@ pub enum Command {
     /// Attach, replace (hot swap) or detach the guide.
     SetGuide(Option<Arc<ActiveGuide>>),
     SetGains(Gains),
-    /// Teleport the arm to a configuration at rest (scenario start, tests).
-    SetConfiguration([f64; DOF]),
+    /// Teleport the arm to a configuration at rest (scenario start, tests); it also becomes
+    /// the rest posture of a 7-joint arm's null space.
+    SetConfiguration(JointArray),
     /// Push the tool pose into the sample queue every `period_ticks` ticks.
     StartSampling {
         period_ticks: u32,
@@ -33,8 +34,8 @@ pub struct Snapshot {
     pub time_s: f64,
     pub mode: Mode,
     pub guide: Option<GuideRef>,
-    pub q: [f64; DOF],
-    pub dq: [f64; DOF],
+    pub q: JointArray,
+    pub dq: JointArray,
     pub world_from_tcp: Isometry3<f64>,
     pub tool_twist: [f64; 6],
     pub vm: Option<crate::control::VmSample>,
@@ -46,7 +47,7 @@ pub struct Snapshot {
     pub stats: TickStats,
     pub faults: [Option<Fault>; FAULTS_KEPT],
     pub fault_count: u64,
-    pub world_from_link: [Isometry3<f64>; DOF],
+    pub world_from_link: [Isometry3<f64>; MAX_DOF],
     pub sampling: bool,
 }
 
@@ -57,8 +58,8 @@ impl Default for Snapshot {
             time_s: 0.0,
             mode: Mode::Free,
             guide: None,
-            q: [0.0; DOF],
-            dq: [0.0; DOF],
+            q: [0.0; MAX_DOF],
+            dq: [0.0; MAX_DOF],
             world_from_tcp: Isometry3::identity(),
             tool_twist: [0.0; 6],
             vm: None,
@@ -70,7 +71,7 @@ impl Default for Snapshot {
             stats: TickStats::default(),
             faults: [None; FAULTS_KEPT],
             fault_count: 0,
-            world_from_link: [Isometry3::identity(); DOF],
+            world_from_link: [Isometry3::identity(); MAX_DOF],
             sampling: false,
         }
     }

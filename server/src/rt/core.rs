@@ -4,8 +4,8 @@ use super::command::{Command, Snapshot};
 use super::histogram::SessionTiming;
 use super::shared::{SessionShared, TICK_BUCKETS_US};
 use super::{COMMAND_QUEUE, DT_S, FAULTS_KEPT, PERIOD_NS};
-use crate::control::{GuideController, HandModel, OperatorAction, joint_torques};
-use crate::robot::{DOF, GRAVITY_M_PER_S2, Kinematics, RobotModel};
+use crate::control::{GuideController, HandModel, JointState, OperatorAction, joint_torques};
+use crate::robot::{GRAVITY_M_PER_S2, JointArray, Kinematics, MAX_DOF, RobotModel};
 use crate::sim::Sim;
 use nalgebra::{Vector3, Vector6};
 use std::sync::Arc;
@@ -37,7 +37,10 @@ pub struct SessionCore {
     hand: HandModel,
     kin: Kinematics,
     tick: u64,
-    last_finite: ([f64; DOF], [f64; DOF]),
+    last_finite: (JointArray, JointArray),
+    /// The null-space rest posture of a 7-joint arm: the configuration the session started
+    /// in or was last put in (docs/robots.md "Redundant arms").
+    q_rest: JointArray,
     faults: [Option<Fault>; FAULTS_KEPT],
     fault_count: u64,
     sample_period_ticks: u32,
@@ -50,11 +53,11 @@ impl SessionCore {
     pub fn new(
         model: Arc<RobotModel>,
         gains: Gains,
-        q0: [f64; DOF],
+        q0: JointArray,
         shared: Arc<SessionShared>,
     ) -> Self {
         let mut sim = Sim::new(&model, DT_S, GRAVITY_M_PER_S2);
-        sim.set_state(&q0, &[0.0; DOF]);
+        sim.set_state(&q0, &[0.0; MAX_DOF]);
         let mut kin = Kinematics::default();
         model.forward(&q0, &GRAVITY_M_PER_S2, &mut kin);
         let mut core = Self {
@@ -66,7 +69,8 @@ impl SessionCore {
             hand: HandModel::default(),
             kin,
             tick: 0,
-            last_finite: (q0, [0.0; DOF]),
+            last_finite: (q0, [0.0; MAX_DOF]),
+            q_rest: q0,
             faults: [None; FAULTS_KEPT],
             fault_count: 0,
             sample_period_ticks: 0,
@@ -129,9 +133,10 @@ impl SessionCore {
             }
             Command::SetConfiguration(q) => {
                 if q.iter().all(|v| v.is_finite()) {
-                    self.sim.set_state(&q, &[0.0; DOF]);
+                    self.sim.set_state(&q, &[0.0; MAX_DOF]);
                     self.model.forward(&q, &GRAVITY_M_PER_S2, &mut self.kin);
-                    self.last_finite = (q, [0.0; DOF]);
+                    self.last_finite = (q, [0.0; MAX_DOF]);
+                    self.q_rest = q;
                     if let Some(g) = self.ctrl.guide().cloned() {
                         // Re-anchor the VM at the new tool pose.
                         self.ctrl.set_guide(None, &self.kin.world_from_tcp);
@@ -174,12 +179,12 @@ impl SessionCore {
         let mut dq = self.sim.dq();
         if !(q.iter().chain(dq.iter()).all(|v| v.is_finite())) {
             self.fault(FaultKind::NonFiniteState);
-            (q, dq) = (self.last_finite.0, [0.0; DOF]);
+            (q, dq) = (self.last_finite.0, [0.0; MAX_DOF]);
             self.sim.set_state(&q, &dq);
         }
         self.last_finite = (q, dq);
         self.model.forward(&q, &GRAVITY_M_PER_S2, &mut self.kin);
-        let twist = self.kin.jacobian * Vector6::from(dq);
+        let twist = self.kin.jacobian * crate::robot::JointVector::from(dq);
         let tool = self.kin.world_from_tcp;
         let hand_wrench = self.operator.wrench(&self.hand, &tool, &twist);
         let (guide_wrench, beta, approaching, vm) = match self.ctrl.update(&tool, &twist, DT_S) {
@@ -195,7 +200,11 @@ impl SessionCore {
         let mut tau = joint_torques(
             &self.model,
             &self.kin,
-            &dq,
+            &JointState {
+                q: &q,
+                dq: &dq,
+                q_rest: &self.q_rest,
+            },
             &guide_wrench,
             &self.ctrl.gains,
             held,
@@ -204,7 +213,7 @@ impl SessionCore {
             self.fault(FaultKind::NonFiniteOutput);
             tau = self.kin.gravity_torque.into();
             if !tau.iter().all(|v| v.is_finite()) {
-                tau = [0.0; DOF];
+                tau = [0.0; MAX_DOF];
             }
         }
         let hand_ok = hand_wrench.iter().all(|v| v.is_finite());
@@ -300,7 +309,7 @@ impl SessionCore {
     }
 
     /// Simulation state (q, q̇) for tests.
-    pub fn state(&self) -> ([f64; DOF], [f64; DOF]) {
+    pub fn state(&self) -> (JointArray, JointArray) {
         (self.sim.q(), self.sim.dq())
     }
 }

@@ -2,7 +2,8 @@
 //! own), lookup, removal.
 
 use super::{Identity, Session, SessionError, Teach, Views};
-use crate::robot::{DOF, RobotModel, UR5E_HOME_Q};
+use crate::robot::JointArray;
+use crate::robot::catalogue::RobotEntry;
 use crate::rt::{Command, ManualClock, Runtime, SessionCore, SessionShared, Worker};
 use crate::scenario::ScenarioDef;
 use std::collections::HashMap;
@@ -16,7 +17,6 @@ pub struct SessionManager {
     sessions: RwLock<HashMap<String, Arc<Session>>>,
     max_sessions: usize,
     runtime: Runtime,
-    pub robot: Arc<RobotModel>,
     /// Sessions without an operator command and without a viewer for this long end
     /// (`--session-idle-s`; `None`: never).
     idle_limit_ms: Option<u64>,
@@ -32,7 +32,9 @@ pub struct NewSession {
     pub identity: Identity,
     /// Where the arm starts, if not at the scenario's (or the robot's) start configuration:
     /// a restored session resumes where it was. Resets still go to the start configuration.
-    pub initial_q: Option<[f64; DOF]>,
+    pub initial_q: Option<JointArray>,
+    /// The robot (its catalogue entry).
+    pub robot: Arc<RobotEntry>,
     /// Whether finishing a recording may write guides (docs/architecture.md §11: created with
     /// the API token, or the server has none).
     pub guide_writer: bool,
@@ -40,16 +42,11 @@ pub struct NewSession {
 
 impl SessionManager {
     /// Starts `workers` real-time worker threads.
-    pub fn new(
-        robot: Arc<RobotModel>,
-        max_sessions: usize,
-        workers: usize,
-    ) -> std::io::Result<Self> {
+    pub fn new(max_sessions: usize, workers: usize) -> std::io::Result<Self> {
         Ok(Self {
             sessions: RwLock::new(HashMap::new()),
             max_sessions,
             runtime: Runtime::start(workers, max_sessions)?,
-            robot,
             idle_limit_ms: None,
         })
     }
@@ -130,10 +127,25 @@ impl SessionManager {
                 frees_in_s: self.frees_in_s(&map),
             });
         }
-        let start_q = new.scenario.as_ref().map_or(UR5E_HOME_Q, |s| s.start_q);
+        if let Some(sc) = &new.scenario
+            && sc.robot != new.robot.name
+        {
+            return Err(SessionError::invalid(
+                "scenario",
+                format!(
+                    "scenario `{}` is laid out for robot `{}` (its board is in that arm's \
+                     workspace), not `{}`",
+                    sc.name, sc.robot, new.robot.name
+                ),
+            ));
+        }
+        let start_q = new
+            .scenario
+            .as_ref()
+            .map_or(new.robot.home_q, |s| s.start_q);
         let shared = SessionShared::new();
         let core = Box::new(SessionCore::new(
-            self.robot.clone(),
+            new.robot.model.clone(),
             new.gains,
             new.initial_q.unwrap_or(start_q),
             shared.clone(),
@@ -173,6 +185,7 @@ impl SessionManager {
             guide_writer: new.guide_writer,
             last_active_unix_ms: std::sync::atomic::AtomicU64::new(super::unix_ms()),
             start_q,
+            robot: new.robot,
         });
         map.insert(session.id.clone(), session.clone());
         Ok(session)

@@ -18,7 +18,8 @@ pub use recording::Recording;
 
 use crate::auth::{AuthError, tokens_equal};
 use crate::control::ActiveGuide;
-use crate::robot::DOF;
+use crate::robot::JointArray;
+use crate::robot::catalogue::RobotEntry;
 use crate::rt::{Command, ManualClock, SessionShared, Snapshot, Worker};
 use crate::scenario::ScenarioDef;
 use serde_json::json;
@@ -101,7 +102,10 @@ pub struct Session {
     pub guide_writer: bool,
     /// When the operator last did something (Unix ms): idle expiry (docs/architecture.md §9).
     pub last_active_unix_ms: AtomicU64,
-    pub start_q: [f64; DOF],
+    /// Where resets go: the scenario's start, else the robot's home.
+    pub start_q: JointArray,
+    /// The session's robot.
+    pub robot: Arc<RobotEntry>,
 }
 
 #[derive(Default)]
@@ -336,6 +340,7 @@ impl Session {
     pub fn state(&self, snap: &Snapshot) -> SessionState {
         let views = self.views.lock().unwrap_or_else(|p| p.into_inner());
         let tool = snap.tool_pose();
+        let n = self.robot.model.dof();
         SessionState {
             id: self.id.clone(),
             mode: snap.mode,
@@ -343,8 +348,9 @@ impl Session {
             guide: snap.guide,
             tick: snap.tick,
             time_s: snap.time_s,
-            q: snap.q,
-            dq: snap.dq,
+            robot: self.robot.name.clone(),
+            q: snap.q[..n].to_vec(),
+            dq: snap.dq[..n].to_vec(),
             tool,
             tool_twist: snap.tool_twist,
             vm: snap.vm.map(|vm| VmState {
@@ -363,8 +369,7 @@ impl Session {
             stats: snap.stats,
             faults: snap.fault_list(),
             fault_count: snap.fault_count,
-            links: snap
-                .world_from_link
+            links: snap.world_from_link[..n]
                 .iter()
                 .map(|t| KeyPoint::new(t.translation.vector, *t.rotation.quaternion()))
                 .collect(),

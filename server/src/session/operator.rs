@@ -3,7 +3,7 @@
 
 use super::SessionError;
 use crate::control::OperatorAction;
-use crate::robot::{DOF, RobotModel};
+use crate::robot::{JointArray, RobotModel};
 use vguide_shared::protocol::OperatorInput;
 
 /// Largest operator force or torque a client may command, N or N·m.
@@ -49,8 +49,19 @@ pub fn operator_action(req: &OperatorInput) -> Result<OperatorAction, SessionErr
     OperatorAction::from_input(req).map_err(|m| SessionError::invalid("body", m))
 }
 
-/// Checks an arm configuration against the joint limits.
-pub fn check_configuration(robot: &RobotModel, q: &[f64; DOF]) -> Result<(), SessionError> {
+/// Checks an arm configuration (one angle per joint) against the joint limits; returns it
+/// padded for the real-time core.
+pub fn check_configuration(robot: &RobotModel, q: &[f64]) -> Result<JointArray, SessionError> {
+    if q.len() != robot.dof() {
+        return Err(SessionError::invalid(
+            "q",
+            format!(
+                "needs {} joint angles (the robot's joints), got {}",
+                robot.dof(),
+                q.len()
+            ),
+        ));
+    }
     for (i, (v, j)) in q.iter().zip(&robot.joints).enumerate() {
         if !v.is_finite() || *v < j.lower_rad || *v > j.upper_rad {
             return Err(SessionError::invalid(
@@ -62,5 +73,5 @@ pub fn check_configuration(robot: &RobotModel, q: &[f64; DOF]) -> Result<(), Ses
             ));
         }
     }
-    Ok(())
+    Ok(crate::robot::pad(q))
 }

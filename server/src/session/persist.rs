@@ -13,9 +13,9 @@
 
 use super::{Identity, NewSession, Session, SessionManager};
 use crate::guides::{Guides, GuidesError};
-use crate::robot::DOF;
+use crate::robot::catalogue::Robots;
 use crate::scenario::Scenarios;
-use crate::storage::{DEFAULT_ROBOT, SessionRow, Storage, StorageError, now_unix_ms};
+use crate::storage::{SessionRow, Storage, StorageError, now_unix_ms};
 use std::collections::HashSet;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -85,6 +85,7 @@ pub struct Persistence {
     sessions: Arc<SessionManager>,
     guides: Arc<Guides>,
     scenarios: Scenarios,
+    robots: Robots,
     instance: Instance,
     /// Whether the last store operation succeeded (transitions are logged, not every failure).
     store_up: AtomicBool,
@@ -103,6 +104,7 @@ impl Persistence {
         sessions: Arc<SessionManager>,
         guides: Arc<Guides>,
         scenarios: Scenarios,
+        robots: Robots,
         instance: Instance,
         api_token_set: bool,
     ) -> Self {
@@ -111,6 +113,7 @@ impl Persistence {
             sessions,
             guides,
             scenarios,
+            robots,
             instance,
             store_up: AtomicBool::new(true),
             writing: tokio::sync::Mutex::new(()),
@@ -135,13 +138,13 @@ impl Persistence {
             id: s.id.clone(),
             token_sha256: s.token_sha256().to_string(),
             clock: s.clock,
-            robot: DEFAULT_ROBOT.to_string(),
+            robot: s.robot.name.clone(),
             scenario: s.scenario.as_ref().map(|sc| sc.name.clone()),
             mode: snap.mode,
             guide_id: guide.map(|g| g.id),
             guide_version: guide.map(|g| g.version),
             follow_latest: follow_latest && guide.is_some(),
-            q: snap.q.to_vec(),
+            q: snap.q[..s.robot.model.dof()].to_vec(),
             gains: Some(gains),
             owner: Some(self.instance.id.clone()),
             owner_url: Some(self.instance.url.clone()),
@@ -237,12 +240,12 @@ impl Persistence {
     /// Claims one summary and starts its session; `None` if another instance claimed it first.
     async fn restore(&self, row: &SessionRow, now_ms: i64) -> Result<Option<String>, RestoreError> {
         let id = row.id.clone();
-        if row.robot != DEFAULT_ROBOT {
+        let Some(robot) = self.robots.get(&row.robot) else {
             return Err(RestoreError::UnknownRobot {
                 id,
                 robot: row.robot.clone(),
             });
-        }
+        };
         let scenario = match &row.scenario {
             Some(name) => {
                 Some(
@@ -256,15 +259,14 @@ impl Persistence {
             }
             None => None,
         };
-        let q: [f64; DOF] =
-            row.q
-                .as_slice()
-                .try_into()
-                .map_err(|_| RestoreError::Configuration {
-                    id: id.clone(),
-                    got: row.q.len(),
-                    need: DOF,
-                })?;
+        if row.q.len() != robot.model.dof() {
+            return Err(RestoreError::Configuration {
+                id: id.clone(),
+                got: row.q.len(),
+                need: robot.model.dof(),
+            });
+        }
+        let q = crate::robot::pad(&row.q);
         let mut claim = row.clone();
         claim.owner = Some(self.instance.id.clone());
         claim.owner_url = Some(self.instance.url.clone());
@@ -309,6 +311,7 @@ impl Persistence {
                     token_sha256: row.token_sha256.clone(),
                 },
                 initial_q: Some(q),
+                robot,
                 // Not stored: with an API token set, a restored session teaches without
                 // writing guides (docs/architecture.md §9).
                 guide_writer: !self.api_token_set,

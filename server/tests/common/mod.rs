@@ -5,7 +5,7 @@
 use nalgebra::{Isometry3, UnitQuaternion, Vector3, Vector6};
 use std::sync::Arc;
 use vguide_server::control::{ActiveGuide, OperatorAction};
-use vguide_server::robot::{RobotModel, UR5E_HOME_Q};
+use vguide_server::robot::{JointArray, RobotModel, UR5E_HOME_Q};
 use vguide_server::rt::{Command, ManualClock, SessionCore, SessionShared, Snapshot, Worker};
 use vguide_shared::protocol::{Gains, GuideRef, HandPose};
 use vguide_shared::{GuideSpec, KeyPoint, XSpline};
@@ -27,8 +27,13 @@ impl Harness {
     }
 
     pub fn with_model(model: RobotModel, gains: Gains) -> Self {
+        Self::with_model_at(model, gains, UR5E_HOME_Q)
+    }
+
+    /// Any robot, at rest in `q0`.
+    pub fn with_model_at(model: RobotModel, gains: Gains, q0: JointArray) -> Self {
         let shared = SessionShared::new();
-        let core = SessionCore::new(Arc::new(model), gains, UR5E_HOME_Q, shared.clone());
+        let core = SessionCore::new(Arc::new(model), gains, q0, shared.clone());
         let mut worker = Worker::new(ManualClock::default(), 1);
         worker.push(Box::new(core));
         Self { worker, shared }

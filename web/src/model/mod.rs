@@ -367,8 +367,9 @@ pub(crate) mod fixtures {
             guide: None,
             tick: 1,
             time_s: 0.001,
-            q: [0.0; 6],
-            dq: [0.0; 6],
+            robot: "ur5e".into(),
+            q: vec![0.0; 6],
+            dq: vec![0.0; 6],
             tool: pose,
             tool_twist: [0.0; 6],
             vm: None,
@@ -408,7 +409,8 @@ pub(crate) mod fixtures {
                 size_m: [0.37, 0.37, 0.02],
                 orientation: [1.0, 0.0, 0.0, 0.0],
             },
-            start_q: [0.0; 6],
+            start_q: vec![0.0; 6],
+            robots: vec!["ur5e".into()],
         }
     }
 
