@@ -481,3 +481,21 @@ pub fn distance_to_polyline(p: [f64; 3], line: &[[f64; 3]]) -> f64 {
 pub fn arr<const N: usize>(v: &Value) -> [f64; N] {
     std::array::from_fn(|i| v[i].as_f64().unwrap_or(f64::NAN))
 }
+
+/// The unpacked example-robot-data package root (`package://example-robot-data/`) that
+/// `cargo xtask test` fetches (`VGUIDE_ROBOT_DATA`, else under `target/robot-data/`).
+pub fn robot_data_dir() -> PathBuf {
+    let root = std::env::var_os("VGUIDE_ROBOT_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(
+                "../target/robot-data/example-robot-data-6.0.0/cmeel.prefix/share/example-robot-data",
+            )
+        });
+    assert!(
+        root.is_dir(),
+        "example-robot-data is not at {}: run `cargo xtask robot-data` (cargo xtask test does)",
+        root.display()
+    );
+    root
+}
