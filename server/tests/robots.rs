@@ -136,6 +136,45 @@ fn the_chain_tip_and_locked_joints_are_read_as_pinocchio_was_told() {
 }
 
 #[test]
+fn the_visual_meshes_load_for_every_link_within_the_budget() {
+    for name in ROBOTS {
+        let (robots, _) = catalogue_robot(name);
+        let r = robots.get(name).unwrap();
+        let blob = r.meshes.as_ref().expect("meshes");
+        let meshes = vguide_shared::robot_mesh::RobotMeshes::decode(&blob.bytes).unwrap();
+        let n = meshes.triangle_count();
+        eprintln!(
+            "{name}: {} parts, {n} triangles (of {}), {} bytes",
+            meshes.parts.len(),
+            blob.source_triangles,
+            blob.bytes.len()
+        );
+        assert!(n > 1000 && n <= vguide_server::robot::mesh::TRIANGLE_BUDGET);
+        for link in 1..=r.model.dof() as u32 {
+            assert!(
+                meshes.parts.iter().any(|p| p.link == link),
+                "{name}: link {link} has no mesh"
+            );
+        }
+        // Placed in the link frames: every vertex within 1 m of its link's origin.
+        for p in &meshes.parts {
+            for v in &p.positions {
+                let d = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                assert!(d < 1.0, "{name}: link {} vertex {v:?}", p.link);
+            }
+        }
+        assert_eq!(
+            r.description.meshes_url.as_deref(),
+            Some(format!("/api/v1/robots/{name}/meshes").as_str())
+        );
+        assert!(
+            r.description.shapes.iter().all(|s| s.fallback),
+            "{name}: only skeleton shapes"
+        );
+    }
+}
+
+#[test]
 fn fk_jacobian_gravity_match_pinocchio_to_1e_9() {
     for name in ROBOTS {
         let (robots, fx) = catalogue_robot(name);

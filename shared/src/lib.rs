@@ -13,6 +13,7 @@
 //! - [`edit`]: key point edits, Sec. 7.2 and 7.3 refinements.
 //! - [`decimate`]: continuous recordings into key points (Ramer–Douglas–Peucker on poses).
 //! - [`guide`]: serde model and validation with typed errors.
+//! - [`robot_mesh`]: the robot's visual meshes on the wire (binary).
 
 pub mod akima;
 mod arclen;
@@ -23,6 +24,7 @@ mod lookup;
 pub mod pchip;
 pub mod protocol;
 pub mod quat;
+pub mod robot_mesh;
 pub mod squad;
 pub mod xspline;
 

@@ -638,6 +638,10 @@ pub struct RobotShape {
     pub size_m: [f64; 3],
     /// Linear RGBA.
     pub rgba: [f32; 4],
+    /// A stand-in for meshes (the link's kinematic skeleton): not drawn once the meshes of
+    /// `RobotDescription.meshes_url` are loaded.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub fallback: bool,
 }
 
 /// `GET /api/v1/robot` (the default robot) and the WS `hello`: what the viewer needs to
@@ -654,6 +658,10 @@ pub struct RobotDescription {
     pub shapes: Vec<RobotShape>,
     /// TCP in the last link frame.
     pub tcp_in_last_link: WirePose,
+    /// Where the robot's visual meshes are (`vguide_shared::robot_mesh` binary, ETag-cached),
+    /// if it has any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub meshes_url: Option<String>,
 }
 
 fn six() -> usize {

@@ -52,6 +52,23 @@ async fn three_robots_are_served_and_each_runs_a_session() -> anyhow::Result<()>
     assert_eq!(panda.json["joints"].as_array().unwrap().len(), 7);
     assert_eq!(panda.json["home_q"].as_array().unwrap().len(), 7);
     assert_eq!(panda.json["joints"][3]["upper_rad"], -0.0698);
+    // The Panda's meshes, revalidated by ETag; the built-in arm has none.
+    let url = format!("{}/api/v1/robots/panda/meshes", server.base);
+    let r = api.http.get(&url).send().await?;
+    assert_eq!(r.status(), StatusCode::OK);
+    let etag = r.headers()["etag"].to_str()?.to_string();
+    let bytes = r.bytes().await?;
+    let meshes = vguide_shared::robot_mesh::RobotMeshes::decode(&bytes)?;
+    assert!(meshes.triangle_count() > 1000);
+    let r = api
+        .http
+        .get(&url)
+        .header("if-none-match", &etag)
+        .send()
+        .await?;
+    assert_eq!(r.status(), StatusCode::NOT_MODIFIED);
+    let r = api.get("/api/v1/robots/ur5e/meshes").await?;
+    assert_eq!(r.status, StatusCode::NOT_FOUND);
     let missing = api.get("/api/v1/robots/nope").await?;
     assert_eq!(missing.status, StatusCode::NOT_FOUND, "{}", missing.json);
 
@@ -82,7 +99,11 @@ async fn three_robots_are_served_and_each_runs_a_session() -> anyhow::Result<()>
         );
         // A reset with the wrong number of angles names `q`.
         let r = api
-            .post(&s.path("/reset"), Some(&s.token), &json!({"q": [0.0, 0.0, 0.0, 0.0, 0.0]}))
+            .post(
+                &s.path("/reset"),
+                Some(&s.token),
+                &json!({"q": [0.0, 0.0, 0.0, 0.0, 0.0]}),
+            )
             .await?;
         assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY);
         assert_eq!(r.field(), "q", "{}", r.json);

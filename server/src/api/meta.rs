@@ -39,7 +39,7 @@ use vguide_shared::protocol::{RobotDescription, RobotInfo, Scenario, ScenarioSum
         super::sessions::set_guide, super::sessions::set_operator, super::sessions::set_gains,
         super::sessions::reset, super::teach::record, super::teach::finish, super::teach::cancel, super::teach::stop_sampling,
         super::ws::upgrade,
-        robot, robots, robot_named, scenarios, scenario, healthz, metrics,
+        robot, robots, robot_named, robot_meshes, scenarios, scenario, healthz, metrics,
     ),
     components(schemas(
         vguide_shared::protocol::ServerMessage, vguide_shared::protocol::ClientMessage,
@@ -77,6 +77,7 @@ pub fn api_routes() -> Router<AppState> {
         .route("/robot", get(robot))
         .route("/robots", get(robots))
         .route("/robots/{name}", get(robot_named))
+        .route("/robots/{name}/meshes", get(robot_meshes))
         .route("/scenarios", get(scenarios))
         .route("/scenarios/{name}", get(scenario))
 }
@@ -146,6 +147,47 @@ pub async fn robot_named(
         .get(&name)
         .ok_or_else(|| ApiError::not_found(format!("robot `{name}` not found")))?;
     Ok(Json(r.info(r.name == default)))
+}
+
+/// A robot's visual meshes for the viewer: the `vguide_shared::robot_mesh` binary (one
+/// triangle list per link and colour, link frames, m; ≤ 300 000 triangles). Revalidated by
+/// ETag (`If-None-Match` → 304).
+#[utoipa::path(get, path = "/api/v1/robots/{name}/meshes", tag = "meta", params(("name" = String, Path)),
+    responses((status = 200, content_type = "application/octet-stream", description = "The meshes"),
+              (status = 304, description = "Not modified (If-None-Match)"),
+              (status = 404, body = ErrorBody, description = "No such robot, or it has no meshes")))]
+pub async fn robot_meshes(
+    State(state): State<AppState>,
+    ApiPath(name): ApiPath<String>,
+    headers: axum::http::HeaderMap,
+) -> Result<Response, ApiError> {
+    let r = state
+        .robots
+        .get(&name)
+        .ok_or_else(|| ApiError::not_found(format!("robot `{name}` not found")))?;
+    let m = r
+        .meshes
+        .as_ref()
+        .ok_or_else(|| ApiError::not_found(format!("robot `{name}` has no visual meshes")))?;
+    let cache = [
+        (header::ETAG, m.etag.clone()),
+        (header::CACHE_CONTROL, "no-cache".to_string()),
+    ];
+    let matches = headers
+        .get_all(header::IF_NONE_MATCH)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .any(|t| t.trim() == m.etag || t.trim() == "*");
+    if matches {
+        return Ok((StatusCode::NOT_MODIFIED, cache).into_response());
+    }
+    Ok((
+        cache,
+        [(header::CONTENT_TYPE, "application/octet-stream".to_string())],
+        m.bytes.clone(),
+    )
+        .into_response())
 }
 
 /// Built-in scenarios.

@@ -2,6 +2,7 @@
 //! (the default) and every `--robot NAME=PATH.urdf[:TIP_LINK]`, each with its home
 //! configuration and the description the viewer draws it from.
 
+use super::mesh::MeshBlob;
 use super::urdf::{MeshLookup, MissingMeshes, UrdfSource};
 use super::{JointArray, RobotError, RobotModel, Shape, UR5E_HOME_Q, home, pad};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
@@ -112,16 +113,32 @@ pub struct RobotEntry {
     pub home_q: JointArray,
     /// What the viewer draws (the WS `hello`, `GET /api/v1/robot`).
     pub description: RobotDescription,
+    /// The visual meshes (`GET /api/v1/robots/{name}/meshes`), if the URDF has any.
+    pub meshes: Option<Arc<MeshBlob>>,
 }
 
 impl RobotEntry {
+    /// An entry without meshes (a URDF read as text, e.g. the built-in arm).
     pub fn new(name: &str, model: RobotModel, home_q: JointArray) -> Self {
-        let description = describe(name, &model);
+        Self::with_meshes(name, model, home_q, None)
+    }
+
+    pub fn with_meshes(
+        name: &str,
+        model: RobotModel,
+        home_q: JointArray,
+        meshes: Option<Arc<MeshBlob>>,
+    ) -> Self {
+        let mut description = describe(name, &model);
+        if meshes.is_some() {
+            description.meshes_url = Some(format!("/api/v1/robots/{name}/meshes"));
+        }
         Self {
             name: name.into(),
             model: Arc::new(model),
             home_q,
             description,
+            meshes,
         }
     }
 
@@ -211,9 +228,27 @@ impl Robots {
                 path,
                 source,
             })?;
+            let meshes = super::mesh::load(&model).map_err(|source| CatalogueError::Robot {
+                name: spec.name.clone(),
+                path: spec.path.display().to_string(),
+                source,
+            })?;
+            if let Some(m) = &meshes {
+                tracing::info!(
+                    robot = %spec.name,
+                    triangles = m.triangles,
+                    source_triangles = m.source_triangles,
+                    bytes = m.bytes.len(),
+                    "robot meshes loaded"
+                );
+            }
             let home = home::default_home(&model);
-            out.entries
-                .push(Arc::new(RobotEntry::new(&spec.name, model, home)));
+            out.entries.push(Arc::new(RobotEntry::with_meshes(
+                &spec.name,
+                model,
+                home,
+                meshes.map(Arc::new),
+            )));
         }
         for h in homes {
             let Some(i) = out.entries.iter().position(|e| e.name == h.name) else {
@@ -234,7 +269,8 @@ impl Robots {
                     ),
                 });
             }
-            out.entries[i] = Arc::new(RobotEntry::new(&e.name, (*e.model).clone(), q));
+            let entry = RobotEntry::with_meshes(&e.name, (*e.model).clone(), q, e.meshes.clone());
+            out.entries[i] = Arc::new(entry);
         }
         Ok(out)
     }
@@ -278,6 +314,7 @@ pub fn describe(name: &str, m: &RobotModel) -> RobotDescription {
                 shape: shape.into(),
                 size_m,
                 rgba: v.rgba,
+                fallback: false,
             })
         })
         .collect();
@@ -307,6 +344,7 @@ pub fn describe(name: &str, m: &RobotModel) -> RobotDescription {
                     shape: shape.into(),
                     size_m,
                     rgba: colour,
+                    fallback: true,
                 }),
         );
     }
@@ -317,6 +355,7 @@ pub fn describe(name: &str, m: &RobotModel) -> RobotDescription {
         joint_names: m.joints.iter().map(|j| j.name.clone()).collect(),
         shapes,
         tcp_in_last_link: wire(&tcp),
+        meshes_url: None,
     }
 }
 

@@ -13,6 +13,7 @@
 
 pub mod catalogue;
 pub mod home;
+pub mod mesh;
 pub mod urdf;
 
 use nalgebra::{

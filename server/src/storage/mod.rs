@@ -174,8 +174,13 @@ impl SessionRow {
 
 /// SHA-256 of an operator token, lowercase hex: what [`SessionRow::token_sha256`] holds.
 pub fn token_sha256(token: &str) -> String {
+    sha256_hex(token.as_bytes())
+}
+
+/// SHA-256 of `bytes`, lowercase hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::Digest;
-    let digest = sha2::Sha256::digest(token.as_bytes());
+    let digest = sha2::Sha256::digest(bytes);
     let mut hex = String::with_capacity(64);
     for b in digest {
         hex.push_str(&format!("{b:02x}"));
