@@ -117,7 +117,13 @@ def main():
     ap.add_argument("--armature-json", help="{joint: kg·m²} or a list in chain order")
     ap.add_argument("--q0", type=float, nargs="+", help="initial joint angles, rad (default: ur5e home, else 0 clipped into the limits)")
     ap.add_argument("--check", help="fixture JSON to compare M(q) and g(q) with")
+    ap.add_argument("--bench-json", help="target/robot-data/bench-NAME.json written by the tick "
+                    "bench: vguide's armature, joint friction and damping, and home q0")
     args = ap.parse_args()
+    bench = None
+    if args.bench_json:
+        with open(args.bench_json, encoding="utf-8") as fh:
+            bench = json.load(fh)
 
     urdf, tip = ROBOTS[args.robot or "ur5e"]
     if args.urdf:
@@ -140,10 +146,14 @@ def main():
     model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
     mj_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(model.njnt)]
     assert mj_names == names and model.nv == n, (mj_names, names)
+    if bench:
+        armature = dict(zip(names, bench["armature"]))
     arm = np.array([armature.get(nm, 0.0) for nm in names])
     for i in range(model.njnt):
         model.dof_armature[model.jnt_dofadr[i]] = arm[i]
-        model.dof_damping[model.jnt_dofadr[i]] = 0.0
+        model.dof_damping[model.jnt_dofadr[i]] = bench["damping"][i] if bench else 0.0
+        # vguide's Coulomb friction is an implicit per-DoF row, as MuJoCo's frictionloss.
+        model.dof_frictionloss[model.jnt_dofadr[i]] = bench["friction"][i] if bench else 0.0
     data = mujoco.MjData(model)
 
     if args.check:
@@ -167,6 +177,8 @@ def main():
 
     if args.q0:
         q0 = np.array(args.q0)
+    elif bench:
+        q0 = np.array(bench["q0"])
     elif os.path.abspath(urdf) == DEFAULT_URDF:
         q0 = np.array(UR5E_HOME_Q)
     else:

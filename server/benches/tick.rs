@@ -1,11 +1,14 @@
 //! Criterion: one control tick (commands + kinematics + controller + Rapier step +
-//! publication) and its parts, on the default UR5e-class arm in `guided` mode.
+//! publication) and its parts in `guided` mode, on the default UR5e-class arm and on
+//! example-robot-data's Panda (7 joints) and UR10 when fetched.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Vector3, Vector6};
 use std::hint::black_box;
 use std::sync::Arc;
 use vguide_server::control::{ActiveGuide, GuideController, JointState, joint_torques};
+use vguide_server::robot::catalogue::{RobotSpec, Robots};
+use vguide_server::robot::urdf::MissingMeshes;
 use vguide_server::robot::{
     GRAVITY_M_PER_S2, JointArray, JointVector, Kinematics, RobotModel, UR5E_HOME_Q,
 };
@@ -15,24 +18,104 @@ use vguide_server::sim::Sim;
 use vguide_shared::XSpline;
 use vguide_shared::protocol::{Gains, GuideRef, Mode};
 
-fn guide(model: &RobotModel) -> Arc<ActiveGuide> {
+fn guide(model: &RobotModel, q: &JointArray) -> Arc<ActiveGuide> {
     Arc::new(ActiveGuide {
         guide: GuideRef { id: 1, version: 1 },
-        spline: XSpline::new(&home_arc_guide(model)).unwrap(),
+        spline: XSpline::new(&home_arc_guide(model, q)).unwrap(),
     })
 }
 
+/// The robots timed: the built-in UR5e (ids without a suffix, as before), and
+/// example-robot-data's Panda and UR10 when `cargo xtask robot-data` has fetched them (ids
+/// `…/panda`, `…/ur10`). For each, the armature and home are written to
+/// `target/robot-data/bench-NAME.json` so `mujoco_step.py --robot NAME --bench-json FILE`
+/// times MuJoCo on the same model and configuration.
+fn robots() -> Vec<(String, Arc<RobotModel>, JointArray)> {
+    let mut out = vec![(
+        "ur5e".to_string(),
+        Arc::new(RobotModel::ur5e()),
+        UR5E_HOME_Q,
+    )];
+    let root = std::env::var_os("VGUIDE_ROBOT_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(
+                "../target/robot-data/example-robot-data-6.0.0/cmeel.prefix/share/example-robot-data",
+            )
+        });
+    let specs = [
+        ("panda", "robots/panda_description/urdf/panda.urdf"),
+        ("ur10", "robots/ur_description/urdf/ur10_robot.urdf"),
+    ];
+    for (name, rel) in specs {
+        let path = root.join(rel);
+        if !path.is_file() {
+            eprintln!(
+                "{} not found: run `cargo xtask robot-data` to time {name}",
+                path.display()
+            );
+            continue;
+        }
+        let spec: RobotSpec = format!("{name}={}", path.display()).parse().unwrap();
+        let cat = Robots::load(&[spec], &[], &[], MissingMeshes::Primitive).unwrap();
+        let r = cat.get(name).unwrap();
+        out.push((name.to_string(), r.model.clone(), r.home_q));
+    }
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/robot-data");
+    for (name, model, home) in &out {
+        write_bench_json(&dir.join(format!("bench-{name}.json")), model, home);
+    }
+    out
+}
+
+/// What `mujoco_step.py --bench-json` needs to simulate the same model from the same state.
+fn write_bench_json(path: &std::path::Path, model: &RobotModel, home: &JointArray) {
+    let per_joint =
+        |f: fn(&vguide_server::robot::Joint) -> f64| model.joints.iter().map(f).collect::<Vec<_>>();
+    let json = format!(
+        "{{\"armature\": {:?}, \"friction\": {:?}, \"damping\": {:?}, \"q0\": {:?}}}",
+        per_joint(|j| j.armature_kg_m2),
+        per_joint(|j| j.friction_n_m),
+        per_joint(|j| j.damping_n_m_s_per_rad),
+        &home[..model.dof()]
+    );
+    let written =
+        std::fs::create_dir_all(path.parent().unwrap()).and_then(|_| std::fs::write(path, json));
+    if let Err(e) = written {
+        eprintln!("cannot write {}: {e}", path.display());
+    }
+}
+
 fn bench(c: &mut Criterion) {
-    let model = Arc::new(RobotModel::ur5e());
+    for (name, model, home) in robots() {
+        let id = |what: &str| {
+            if name == "ur5e" {
+                format!("tick/{what}")
+            } else {
+                format!("tick/{what}/{name}")
+            }
+        };
+        bench_robot(c, &id, &model, home);
+    }
+}
+
+fn bench_robot(
+    c: &mut Criterion,
+    id: &dyn Fn(&str) -> String,
+    model: &Arc<RobotModel>,
+    home: JointArray,
+) {
     let shared = SessionShared::new();
     let mut worker = Worker::new(ManualClock::default(), 1);
     worker.push(Box::new(SessionCore::new(
         model.clone(),
         Gains::default(),
-        UR5E_HOME_Q,
+        home,
         shared.clone(),
     )));
-    shared.send(Command::SetGuide(Some(guide(&model)))).unwrap();
+    shared
+        .send(Command::SetGuide(Some(guide(model, &home))))
+        .unwrap();
     shared.send(Command::SetMode(Mode::Guided)).unwrap();
     shared
         .send(Command::SetOperator(
@@ -44,30 +127,31 @@ fn bench(c: &mut Criterion) {
     for _ in 0..100 {
         worker.run_period();
     }
-    c.bench_function("tick/full", |b| b.iter(|| worker.run_period()));
+    c.bench_function(&id("full"), |b| b.iter(|| worker.run_period()));
 
     let mut kin = Kinematics::default();
     let mut ctrl = GuideController::new(Gains::default());
-    model.forward(&UR5E_HOME_Q, &GRAVITY_M_PER_S2, &mut kin);
-    ctrl.set_guide(Some(guide(&model)), &kin.world_from_tcp);
+    model.forward(&home, &GRAVITY_M_PER_S2, &mut kin);
+    ctrl.set_guide(Some(guide(model, &home)), &kin.world_from_tcp);
     ctrl.set_mode(Mode::Guided);
-    let dq = [0.05, -0.02, 0.03, 0.01, 0.0, 0.02, 0.0];
-    c.bench_function("tick/kinematics", |b| {
-        b.iter(|| model.forward(black_box(&UR5E_HOME_Q), &GRAVITY_M_PER_S2, &mut kin))
+    let mut dq = [0.05, -0.02, 0.03, 0.01, 0.0, 0.02, 0.01];
+    dq[model.dof()..].fill(0.0);
+    c.bench_function(&id("kinematics"), |b| {
+        b.iter(|| model.forward(black_box(&home), &GRAVITY_M_PER_S2, &mut kin))
     });
-    c.bench_function("tick/controller", |b| {
+    c.bench_function(&id("controller"), |b| {
         b.iter(|| {
             let twist = kin.jacobian * JointVector::from(dq);
             let out = ctrl
                 .update(black_box(&kin.world_from_tcp), &twist, 1e-3)
                 .unwrap();
             black_box(joint_torques(
-                &model,
+                model,
                 &kin,
                 &JointState {
-                    q: &UR5E_HOME_Q,
+                    q: &home,
                     dq: &dq,
-                    q_rest: &UR5E_HOME_Q,
+                    q_rest: &home,
                 },
                 &out.wrench,
                 &ctrl.gains,
@@ -75,10 +159,10 @@ fn bench(c: &mut Criterion) {
             ))
         })
     });
-    let mut sim = Sim::new(&model, 1e-3, GRAVITY_M_PER_S2);
-    sim.set_state(&UR5E_HOME_Q, &dq);
+    let mut sim = Sim::new(model, 1e-3, GRAVITY_M_PER_S2);
+    sim.set_state(&home, &dq);
     let tau: JointArray = kin.gravity_torque.into();
-    c.bench_function("tick/rapier_step", |b| {
+    c.bench_function(&id("rapier_step"), |b| {
         b.iter(|| {
             sim.step(
                 black_box(&tau),

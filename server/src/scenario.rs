@@ -232,11 +232,11 @@ impl ScenarioDef {
     }
 }
 
-/// A 20-key arc (about 30 cm) starting at the default arm's home TCP, home orientation: the
+/// A 20-key arc (about 30 cm) starting at the TCP of configuration `q`, its orientation: the
 /// guide of the tick benchmark and the real-time soak.
-pub fn home_arc_guide(model: &RobotModel) -> vguide_shared::GuideSpec {
+pub fn home_arc_guide(model: &RobotModel, q: &JointArray) -> vguide_shared::GuideSpec {
     let mut kin = crate::robot::Kinematics::default();
-    model.forward(&UR5E_HOME_Q, &crate::robot::GRAVITY_M_PER_S2, &mut kin);
+    model.forward(q, &crate::robot::GRAVITY_M_PER_S2, &mut kin);
     let t = kin.world_from_tcp;
     let kps = (0..20)
         .map(|i| {

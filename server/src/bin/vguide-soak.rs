@@ -94,7 +94,10 @@ fn main() -> Result<()> {
     let model = Arc::new(RobotModel::ur5e());
     let guide = Arc::new(ActiveGuide {
         guide: GuideRef { id: 1, version: 1 },
-        spline: XSpline::new(&vguide_server::scenario::home_arc_guide(&model))?,
+        spline: XSpline::new(&vguide_server::scenario::home_arc_guide(
+            &model,
+            &UR5E_HOME_Q,
+        ))?,
     });
     let per_worker = args.sessions.div_ceil(args.workers);
     let runtime = Runtime::start(args.workers, per_worker)?;
