@@ -13,6 +13,7 @@
 //! - [`api`]: the one typed REST client; [`source`]: the session's data behind the
 //!   [`source::DataSource`] trait (the live WebSocket now, a replay later).
 //! - [`camera`], [`mesh`], [`scene`]: the 3D scene as plain Rust; `render.rs` draws it (wgpu).
+//!   [`robot_mesh`]: the robot's visual meshes, uploaded once and moved by the GPU per link.
 //!
 //! Everything but the eframe glue, the renderer, the browser transports and the pacing probe
 //! builds on the host and is unit-tested there (`cargo test -p vguide-web`); the panels run
@@ -26,6 +27,7 @@ pub mod history;
 pub mod mesh;
 pub mod model;
 pub mod panels;
+pub mod robot_mesh;
 pub mod scene;
 pub mod source;
 pub mod status;

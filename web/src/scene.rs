@@ -1,7 +1,8 @@
 //! Builds the 3D scene's meshes from the [`Model`]: floor grid, board and reference path,
 //! robot links, tool and VM frames with the spring between them (coloured by force), the guide
 //! tube with orientation markers, key points, recorded points, the operator's hand, the edit
-//! preview and the fading ghost of the previous version.
+//! preview and the fading ghost of the previous version. The robot's meshes are not here:
+//! they stay on the GPU (`robot_mesh.rs`).
 
 use crate::mesh::Mesh;
 use crate::model::readout::surface_below;
@@ -106,9 +107,11 @@ pub fn build(model: &Model, now_s: f64) -> Scene {
         let board_top = b.center[2] + b.size_m[2] / 2.0;
         sc.transparent.add_curtain(&pts, board_top, PART_COLOR);
     }
-    // Robot.
+    // Robot: its primitive shapes here; its meshes, once loaded, are drawn by their own
+    // pipeline (`robot_mesh.rs`, docs/robots.md "Meshes") and replace the fallback shapes.
     if let (Some(robot), Some(st)) = (&model.robot, &model.state) {
-        for shape in &robot.shapes {
+        let meshes = model.robot_meshes.is_some();
+        for shape in robot.shapes.iter().filter(|s| !(s.fallback && meshes)) {
             let frame = if shape.link == 0 {
                 Isometry3::identity()
             } else {
@@ -278,6 +281,7 @@ mod tests {
                 position: [0.0; 3],
                 orientation: [1.0, 0.0, 0.0, 0.0],
             },
+            meshes_url: None,
         });
         m.scenario = Some(fixtures::scenario());
         let sc = build(&m, 0.0);
@@ -311,5 +315,45 @@ mod tests {
             .map(|p| p.z)
             .fold(f64::INFINITY, f64::min);
         assert!(lo.abs() < 1e-3);
+    }
+
+    #[test]
+    fn fallback_shapes_are_hidden_once_the_meshes_are_loaded_and_primitives_stay() {
+        use crate::model::RobotMeshSet;
+        use std::sync::Arc;
+        use vguide_shared::protocol::{RobotDescription, RobotShape};
+        let at_origin = KeyPoint {
+            position: [0.0; 3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+        };
+        let shape = |fallback: bool, rgba: [f32; 4]| RobotShape {
+            link: 1,
+            origin: at_origin,
+            shape: "sphere".into(),
+            size_m: [0.05, 0.0, 0.0],
+            rgba,
+            fallback,
+        };
+        let (skeleton, primitive) = ([0.1, 0.2, 0.3, 1.0], [0.3, 0.2, 0.1, 1.0]);
+        let mut m = fixtures::operator();
+        m.robot = Some(RobotDescription {
+            name: "r".into(),
+            dof: 6,
+            joint_names: Vec::new(),
+            shapes: vec![shape(true, skeleton), shape(false, primitive)],
+            tcp_in_last_link: at_origin,
+            meshes_url: Some("/api/v1/robots/r/meshes".into()),
+        });
+        m.state.as_mut().unwrap().links = vec![at_origin; 6];
+        let sc = build(&m, 0.0);
+        assert!(!coloured(&sc.opaque, skeleton).is_empty());
+        assert!(!coloured(&sc.opaque, primitive).is_empty());
+        m.robot_meshes = Some(Arc::new(RobotMeshSet::new(
+            "/api/v1/robots/r/meshes".into(),
+            Default::default(),
+        )));
+        let sc = build(&m, 0.0);
+        assert!(coloured(&sc.opaque, skeleton).is_empty());
+        assert!(!coloured(&sc.opaque, primitive).is_empty());
     }
 }

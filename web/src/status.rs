@@ -125,6 +125,9 @@ pub struct Status {
     pub recording_line: String,
     /// Key point labels drawn (the others overlapped).
     pub labels_drawn: usize,
+    /// Triangles of the robot's meshes once loaded (docs/robots.md "Meshes"); null while
+    /// the robot is drawn by its fallback shapes.
+    pub robot_mesh_triangles: Option<usize>,
     /// The version an undo would revert to.
     pub undo_target: Option<u32>,
     /// Named controls, CSS px (`record`, `finish`, `mode:free`, `kp:3:z`, `view:top`, …).
@@ -196,6 +199,10 @@ impl Status {
             ("recorded", n(self.recorded as f64)),
             ("recording_line", self.recording_line.clone().into()),
             ("labels_drawn", n(self.labels_drawn as f64)),
+            (
+                "robot_mesh_triangles",
+                self.robot_mesh_triangles.map(|t| t as f64).into(),
+            ),
             ("undo_target", self.undo_target.map(f64::from).into()),
             ("controls", StatusValue::Rects(self.controls.clone())),
         ]
@@ -312,6 +319,7 @@ mod tests {
                 "recorded",
                 "recording_line",
                 "labels_drawn",
+                "robot_mesh_triangles",
                 "undo_target",
                 "controls",
             ]

@@ -35,7 +35,7 @@ impl Transport for HttpTransport {
             Method::Delete => ehttp::Method::DELETE,
         };
         let url = format!("{}{}", self.origin, request.path);
-        let mut req = ehttp::Request::new(method, url, &[("Accept", "application/json")]);
+        let mut req = ehttp::Request::new(method, url, &[("Accept", request.call.accept())]);
         if let Some(body) = request.body {
             req.body = body;
             req.headers.insert("Content-Type", "application/json");

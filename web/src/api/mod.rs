@@ -163,6 +163,14 @@ impl ApiClient {
         self.send(Method::Put, path, json(gains), true, Call::SetGains);
     }
 
+    /// `GET {url}`: the robot's visual meshes (`RobotDescription.meshes_url`, a path from the
+    /// server's origin given by the server; docs/robots.md "Meshes"), answered as
+    /// [`ApiReply::RobotMeshes`] with `fetch`.
+    pub fn robot_meshes(&self, url: &str, fetch: u32) {
+        let call = Call::RobotMeshes { fetch };
+        self.send(Method::Get, url.to_string(), None, false, call);
+    }
+
     /// `POST /api/v1/sessions/{session}/reset`.
     pub fn reset(&self, session: &str, req: &ResetRequest) {
         let path = format!("/api/v1/sessions/{session}/reset");

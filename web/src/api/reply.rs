@@ -6,6 +6,7 @@ use std::fmt;
 use vguide_shared::protocol::{
     ErrorReply, GuideVersion, Scenario, SessionCreated, SessionInfo, VersionSummary,
 };
+use vguide_shared::robot_mesh::RobotMeshes;
 
 /// What a request was for: how to decode its answer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -25,6 +26,11 @@ pub enum Call {
     SessionCheck,
     /// The latest version of a guide (to resolve a 409).
     LatestGuide,
+    /// The robot's visual meshes (binary, docs/robots.md "Meshes"); `fetch` tells the
+    /// answer to the app's latest request from an older one.
+    RobotMeshes {
+        fetch: u32,
+    },
 }
 
 impl Call {
@@ -39,6 +45,15 @@ impl Call {
             Self::SetGains | Self::Reset => "session",
             Self::SessionCheck => "session check",
             Self::LatestGuide => "guide",
+            Self::RobotMeshes { .. } => "robot meshes",
+        }
+    }
+
+    /// The media type asked for (`Accept`).
+    pub fn accept(self) -> &'static str {
+        match self {
+            Self::RobotMeshes { .. } => "application/octet-stream",
+            _ => "application/json",
         }
     }
 }
@@ -68,6 +83,11 @@ pub enum ApiReply {
     },
     /// The latest version of a guide.
     LatestGuide(GuideVersion),
+    /// The robot's meshes, decoded, answering request `fetch`.
+    RobotMeshes {
+        fetch: u32,
+        meshes: RobotMeshes,
+    },
     /// A call whose answer the viewer does not read (it shows in the state frames).
     Done(Call),
 }
@@ -115,6 +135,11 @@ impl Reply {
                 version: parse(body).map_err(read)?,
             },
             Call::LatestGuide => ApiReply::LatestGuide(parse(body).map_err(read)?),
+            Call::RobotMeshes { fetch } => ApiReply::RobotMeshes {
+                fetch,
+                meshes: RobotMeshes::decode(body)
+                    .map_err(|e| fail(format!("unreadable meshes ({e})")))?,
+            },
             call @ (Call::SetGains | Call::Reset | Call::SessionCheck) => ApiReply::Done(call),
         })
     }
@@ -187,5 +212,40 @@ mod tests {
             reply(Call::SetGains, 200, "").decode(),
             Ok(ApiReply::Done(Call::SetGains))
         );
+    }
+
+    #[test]
+    fn robot_meshes_decode_from_their_binary_and_a_bad_one_says_why() {
+        use vguide_shared::robot_mesh::MeshPart;
+        let meshes = RobotMeshes {
+            parts: vec![MeshPart {
+                link: 1,
+                rgba: [0.5, 0.5, 0.5, 1.0],
+                positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+                triangles: vec![[0, 1, 2]],
+            }],
+        };
+        let call = Call::RobotMeshes { fetch: 4 };
+        assert_eq!(call.accept(), "application/octet-stream");
+        assert_eq!(Call::Sessions.accept(), "application/json");
+        let ok = Reply {
+            call,
+            status: 200,
+            body: Ok(meshes.encode()),
+        };
+        assert_eq!(ok.decode(), Ok(ApiReply::RobotMeshes { fetch: 4, meshes }));
+        let f = reply(call, 200, "VGRM").decode().unwrap_err();
+        assert_eq!(
+            f.to_string(),
+            "robot meshes (200): unreadable meshes (truncated at byte 4)"
+        );
+        let f = reply(
+            call,
+            404,
+            r#"{"error":{"code":"not_found","message":"no meshes"}}"#,
+        )
+        .decode()
+        .unwrap_err();
+        assert_eq!(f.to_string(), "robot meshes (404): no meshes");
     }
 }

@@ -40,6 +40,9 @@ impl AppState {
                 {
                     self.api.scenario(name);
                 }
+                if hello {
+                    self.fetch_meshes();
+                }
             }
         }
     }
@@ -70,6 +73,7 @@ impl AppState {
                 self.api.set_token(self.model.token.clone());
                 self.url_query = Some(query);
             }
+            Ok(ApiReply::RobotMeshes { fetch, meshes }) => self.on_meshes(fetch, meshes),
             Ok(ApiReply::Done(Call::SessionCheck)) => self.model.server_unreachable = false,
             Ok(ApiReply::Done(_)) => {}
             Err(f) => self.on_failure(f, now_s),
@@ -88,6 +92,7 @@ impl AppState {
                     .note("the server has no such session (removed, or not restored)");
             }
             Call::SessionCheck => self.model.server_unreachable = f.status == 0,
+            Call::RobotMeshes { fetch } => self.on_meshes_failed(fetch, &f, now_s),
             Call::GuideEdit { from, origin } => {
                 self.model.preview = None;
                 match origin {

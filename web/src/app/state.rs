@@ -53,6 +53,10 @@ pub struct AppState {
     pub(super) sent_edits: Vec<SentEdit>,
     /// A stale edit waiting for the latest version.
     pub(super) resolving: Option<SentEdit>,
+    /// The last request for the robot's meshes (`meshes.rs`).
+    pub(super) meshes_fetch: Option<super::meshes::MeshFetch>,
+    /// Mesh requests sent (numbers them).
+    pub(super) meshes_fetches: u32,
     /// When the session was last looked up while disconnected (viewer clock, s).
     pub(super) last_session_check_s: f64,
     /// The page's URL query to show (`?session=…&token=…`), set when the session changes.
@@ -79,6 +83,8 @@ impl AppState {
             shown_version: None,
             sent_edits: Vec::new(),
             resolving: None,
+            meshes_fetch: None,
+            meshes_fetches: 0,
             last_session_check_s: f64::NEG_INFINITY,
             url_query: None,
             controls: Controls::default(),
@@ -206,6 +212,7 @@ impl AppState {
             recorded: m.recording().map_or(0, |r| r.points.len()),
             recording_line: m.recording_line(),
             labels_drawn: v.labels_drawn,
+            robot_mesh_triangles: m.robot_meshes.as_ref().map(|r| r.triangles()),
             undo_target: m.history.undo_target(),
             controls: self
                 .controls

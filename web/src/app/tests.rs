@@ -66,7 +66,7 @@ fn without_a_session_the_sessions_are_listed_and_a_source_is_wanted_once_one_is_
     assert_eq!(
         rec.take(),
         [
-            r#"Post /api/v1/sessions {"guide_id":null,"version":null,"clock":"realtime","gains":null,"mode":null,"scenario":null}"#
+            r#"Post /api/v1/sessions {"guide_id":null,"version":null,"clock":"realtime","gains":null,"mode":null,"scenario":null,"robot":null}"#
         ]
     );
 }
@@ -367,7 +367,7 @@ fn a_gone_session_stops_reconnecting_and_a_new_one_on_its_guide_goes_in_the_url(
     assert_eq!(
         rec.take(),
         [
-            r#"Post /api/v1/sessions {"guide_id":1,"version":null,"clock":"realtime","gains":null,"mode":null,"scenario":"contour"}"#
+            r#"Post /api/v1/sessions {"guide_id":1,"version":null,"clock":"realtime","gains":null,"mode":null,"scenario":"contour","robot":null}"#
         ]
     );
     let created = serde_json::json!({
@@ -397,4 +397,146 @@ fn space_records_only_when_recording_is_possible() {
     state.model.connected = false;
     state.record_key();
     assert_eq!(src.sent.borrow().len(), 1);
+}
+
+/// A hello of session `session` on a robot whose meshes are at `meshes_url`.
+fn hello_with_meshes(session: &str, meshes_url: Option<&str>) -> SourceEvent {
+    SourceEvent::Message(
+        serde_json::from_value(serde_json::json!({
+            "type": "hello", "protocol_version": 1, "session": session, "can_control": false,
+            "rate_hz": 60.0, "robot": {"name": "panda", "dof": 7, "joint_names": [],
+                "shapes": [], "meshes_url": meshes_url,
+                "tcp_in_last_link": {"position": [0, 0, 0], "orientation": [1, 0, 0, 0]}},
+            "guide": null, "scenario": null
+        }))
+        .unwrap(),
+    )
+}
+
+fn meshes_reply(fetch: u32, triangles: usize) -> Reply {
+    use vguide_shared::robot_mesh::{MeshPart, RobotMeshes};
+    let part = MeshPart {
+        link: 1,
+        rgba: [0.9, 0.9, 0.9, 1.0],
+        positions: vec![[0.0; 3], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]],
+        triangles: vec![[0, 1, 2]; triangles],
+    };
+    Reply {
+        call: Call::RobotMeshes { fetch },
+        status: 200,
+        body: Ok(RobotMeshes { parts: vec![part] }.encode()),
+    }
+}
+
+#[test]
+fn the_robots_meshes_are_fetched_once_per_session_and_url_and_decoded_into_the_model() {
+    let url = "/api/v1/robots/panda/meshes";
+    let (mut state, rec, src) = app(Model::default());
+    // No meshes_url: nothing asked.
+    src.events
+        .borrow_mut()
+        .extend([SourceEvent::Opened, hello_with_meshes("s1", None)]);
+    state.update(0.0, 0.0);
+    assert!(rec.take().is_empty());
+    src.events
+        .borrow_mut()
+        .push(hello_with_meshes("s1", Some(url)));
+    state.update(0.1, 0.0);
+    assert_eq!(rec.take(), [format!("Get {url}")]);
+    // A reconnect's hello while the answer is on its way asks nothing more.
+    src.events
+        .borrow_mut()
+        .push(hello_with_meshes("s1", Some(url)));
+    state.update(0.2, 0.0);
+    assert!(rec.take().is_empty());
+    rec.replies.borrow_mut().push(meshes_reply(1, 2));
+    state.update(0.3, 0.0);
+    let loaded = state.model.robot_meshes.clone().expect("meshes loaded");
+    assert_eq!((loaded.url.as_str(), loaded.triangles()), (url, 2));
+    let st = state.status(&FrameTiming::default(), 0.0);
+    assert_eq!(st.robot_mesh_triangles, Some(2));
+    // Reconnected to the same session: kept, not fetched again.
+    src.events
+        .borrow_mut()
+        .push(hello_with_meshes("s1", Some(url)));
+    state.update(0.4, 0.0);
+    assert!(rec.take().is_empty());
+    assert_eq!(
+        state.model.robot_meshes.as_ref().map(|m| m.generation),
+        Some(loaded.generation)
+    );
+    // Another session: cleared and fetched again (request 2); the late answer to an older
+    // request is dropped.
+    src.events
+        .borrow_mut()
+        .push(hello_with_meshes("s2", Some(url)));
+    state.update(0.5, 0.0);
+    assert!(state.model.robot_meshes.is_none());
+    assert_eq!(rec.take(), [format!("Get {url}")]);
+    rec.replies.borrow_mut().push(meshes_reply(1, 5));
+    state.update(0.6, 0.0);
+    assert!(state.model.robot_meshes.is_none());
+    rec.replies.borrow_mut().push(meshes_reply(2, 3));
+    state.update(0.7, 0.0);
+    let again = state.model.robot_meshes.clone().unwrap();
+    assert_eq!(again.triangles(), 3);
+    assert_ne!(again.generation, loaded.generation);
+    // The same session on a robot without meshes: cleared.
+    src.events.borrow_mut().push(hello_with_meshes("s2", None));
+    state.update(0.8, 0.0);
+    assert!(state.model.robot_meshes.is_none());
+    assert!(
+        state
+            .status(&FrameTiming::default(), 0.0)
+            .robot_mesh_triangles
+            .is_none()
+    );
+}
+
+#[test]
+fn a_mesh_set_that_fails_to_load_or_decode_is_an_alert_and_is_not_asked_again() {
+    let url = "/api/v1/robots/panda/meshes";
+    let (mut state, rec, src) = app(Model::default());
+    src.events
+        .borrow_mut()
+        .extend([SourceEvent::Opened, hello_with_meshes("s1", Some(url))]);
+    state.update(0.0, 0.0);
+    assert_eq!(rec.take().len(), 1);
+    rec.replies
+        .borrow_mut()
+        .push(reply(Call::RobotMeshes { fetch: 1 }, 200, "not a mesh"));
+    state.update(0.1, 0.0);
+    assert!(state.model.robot_meshes.is_none());
+    let alert = state.model.alert.clone().unwrap();
+    assert_eq!(alert.level, AlertLevel::Error);
+    assert_eq!(
+        alert.text,
+        "the robot's meshes did not load (200: unreadable meshes (not a vguide mesh set (magic bytes))); it is drawn as its skeleton"
+    );
+    src.events
+        .borrow_mut()
+        .push(hello_with_meshes("s1", Some(url)));
+    state.update(0.2, 0.0);
+    assert!(rec.take().is_empty());
+    // A new session asks again; a server error is said the same way.
+    src.events
+        .borrow_mut()
+        .push(hello_with_meshes("s2", Some(url)));
+    state.update(0.3, 0.0);
+    assert_eq!(rec.take().len(), 1);
+    state.model.alert = None;
+    rec.replies.borrow_mut().push(reply(
+        Call::RobotMeshes { fetch: 2 },
+        500,
+        r#"{"error":{"code":"internal","message":"meshes unavailable"}}"#,
+    ));
+    state.update(0.4, 0.0);
+    assert!(
+        state
+            .model
+            .alert
+            .unwrap()
+            .text
+            .contains("(500: meshes unavailable)")
+    );
 }

@@ -6,13 +6,16 @@
 mod guide_view;
 mod plots;
 pub mod readout;
+mod robot_meshes;
 
 pub use guide_view::GuideView;
 pub use plots::{PLOT_WINDOW_S, Plots};
 pub use readout::ReferenceReadout;
+pub use robot_meshes::RobotMeshSet;
 
 use crate::history::History;
 use std::collections::VecDeque;
+use std::sync::Arc;
 use vguide_shared::protocol::{
     GuideVersion, RecordingState, RobotDescription, Scenario, ServerMessage, SessionInfo,
     SessionState, VersionSummary,
@@ -55,6 +58,10 @@ pub struct Model {
     pub frames: u64,
     pub state: Option<SessionState>,
     pub robot: Option<RobotDescription>,
+    /// The robot's visual meshes (docs/robots.md "Meshes"), once fetched from
+    /// `robot.meshes_url` and decoded; cleared when the session or that URL changes. While
+    /// they are here, the robot's `fallback` shapes are not drawn.
+    pub robot_meshes: Option<Arc<RobotMeshSet>>,
     pub guide: Option<GuideView>,
     /// Previous version and when it was replaced (s, viewer clock).
     pub ghost: Option<(GuideView, f64)>,
@@ -205,6 +212,14 @@ impl Model {
                     self.scenario = None;
                 }
                 self.scenario_name = scenario;
+                let same_session = self.session_id.as_deref() == Some(session.as_str());
+                let same_meshes = self
+                    .robot_meshes
+                    .as_ref()
+                    .is_some_and(|m| robot.meshes_url.as_deref() == Some(m.url.as_str()));
+                if !(same_session && same_meshes) {
+                    self.robot_meshes = None;
+                }
                 self.session_id = Some(session);
                 self.can_control = can_control;
                 self.robot = Some(robot);

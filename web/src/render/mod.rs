@@ -1,11 +1,14 @@
 //! The wgpu side of the 3D view (egui `custom3d_wgpu` style): pipelines created once and kept
 //! in egui's callback resources; each frame `prepare` draws the scene into an offscreen colour +
 //! depth target (egui's render pass has no depth buffer), and `paint` composites it into the
-//! egui pass. Works on WebGPU and on the WebGL2 fallback.
+//! egui pass. Works on WebGPU and on the WebGL2 fallback. The robot's meshes are not in the
+//! per-frame mesh: they stay uploaded and are moved by their link matrices (`robot.rs`).
 
 mod pipelines;
+mod robot;
 
 use crate::mesh::{Mesh, Vertex};
+use crate::robot_mesh::RobotFrame;
 use eframe::egui_wgpu::{self, wgpu};
 use pipelines::{COLOR_FORMAT, DEPTH_FORMAT};
 use std::sync::Arc;
@@ -35,6 +38,7 @@ pub struct SceneGpu {
     uniform_bind_group: wgpu::BindGroup,
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
+    robot: robot::RobotGpu,
     target: Option<Target>,
 }
 
@@ -48,6 +52,8 @@ pub struct SceneFrame {
     /// Offscreen target size, physical pixels.
     pub size_px: [u32; 2],
     pub clear: [f64; 4],
+    /// The robot's meshes and where its links are, once the meshes are loaded.
+    pub robot: Option<RobotFrame>,
 }
 fn buffer(
     device: &wgpu::Device,
@@ -67,6 +73,7 @@ impl SceneGpu {
     pub fn new(device: &wgpu::Device, target_format: wgpu::TextureFormat) -> Self {
         let uniform_layout = pipelines::uniform_layout(device);
         let (opaque, transparent) = pipelines::scene(device, &uniform_layout);
+        let robot = robot::RobotGpu::new(device, &uniform_layout);
         let (composite, composite_layout) = pipelines::composite(device, target_format);
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("vguide composite"),
@@ -103,6 +110,7 @@ impl SceneGpu {
                 wgpu::BufferUsages::VERTEX,
             ),
             indices: buffer(device, "vguide indices", 1 << 19, wgpu::BufferUsages::INDEX),
+            robot,
             target: None,
         }
     }
@@ -209,6 +217,7 @@ impl egui_wgpu::CallbackTrait for SceneCallback {
         let f = &self.frame;
         gpu.ensure_target(device, f.size_px);
         gpu.upload(device, queue, &f.mesh);
+        gpu.robot.prepare(device, queue, f.robot.as_ref());
         let u = Uniforms {
             view_proj: f.view_proj,
             light_dir: [0.35, 0.45, 0.82, 0.0],
@@ -246,18 +255,22 @@ impl egui_wgpu::CallbackTrait for SceneCallback {
             multiview_mask: None,
         });
         let total = f.mesh.indices.len() as u32;
-        if total > 0 {
+        let scene = |pass: &mut wgpu::RenderPass<'_>| {
             pass.set_bind_group(0, &gpu.uniform_bind_group, &[]);
             pass.set_vertex_buffer(0, gpu.vertices.slice(..));
             pass.set_index_buffer(gpu.indices.slice(..), wgpu::IndexFormat::Uint32);
-            if f.opaque_indices > 0 {
-                pass.set_pipeline(&gpu.opaque);
-                pass.draw_indexed(0..f.opaque_indices, 0, 0..1);
-            }
-            if total > f.opaque_indices {
-                pass.set_pipeline(&gpu.transparent);
-                pass.draw_indexed(f.opaque_indices..total, 0, 0..1);
-            }
+        };
+        if f.opaque_indices > 0 {
+            scene(&mut pass);
+            pass.set_pipeline(&gpu.opaque);
+            pass.draw_indexed(0..f.opaque_indices, 0, 0..1);
+        }
+        // Opaque too, before anything transparent is blended over it.
+        gpu.robot.draw(&mut pass, &gpu.uniform_bind_group);
+        if total > f.opaque_indices {
+            scene(&mut pass);
+            pass.set_pipeline(&gpu.transparent);
+            pass.draw_indexed(f.opaque_indices..total, 0, 0..1);
         }
         Vec::new()
     }

@@ -1,23 +1,17 @@
 //! The 3D view's shaders and pipelines: the lit scene (opaque and transparent passes into the
-//! offscreen target) and the composite into egui's pass.
+//! offscreen target) and the composite into egui's pass. The robot's meshes have their own
+//! pipeline (`robot.rs`), built with [`pipeline`] on [`SCENE_COMMON`].
 
 use crate::mesh::Vertex;
 use eframe::egui_wgpu::wgpu;
 
-const SCENE_SHADER: &str = r#"
+/// What the scene's pipelines share: the uniforms (group 0), the vertex shader's output and
+/// the lighting (the robot's pipeline, `robot.rs`, uses the same).
+pub const SCENE_COMMON: &str = r#"
 struct Uniforms { view_proj: mat4x4<f32>, light_dir: vec4<f32> };
 @group(0) @binding(0) var<uniform> u: Uniforms;
 
-struct VsIn { @location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>, @location(2) color: vec4<f32> };
 struct VsOut { @builtin(position) clip: vec4<f32>, @location(0) normal: vec3<f32>, @location(1) color: vec4<f32> };
-
-@vertex fn vs(v: VsIn) -> VsOut {
-    var o: VsOut;
-    o.clip = u.view_proj * vec4<f32>(v.pos, 1.0);
-    o.normal = v.normal;
-    o.color = v.color;
-    return o;
-}
 
 @fragment fn fs(v: VsOut) -> @location(0) vec4<f32> {
     let n2 = dot(v.normal, v.normal);
@@ -27,6 +21,19 @@ struct VsOut { @builtin(position) clip: vec4<f32>, @location(0) normal: vec3<f32
     let diffuse = abs(dot(n, l));
     let shade = 0.45 + 0.55 * diffuse;
     return vec4<f32>(v.color.rgb * shade, v.color.a);
+}
+"#;
+
+/// The vertex shader of the CPU-built scene: world positions.
+const SCENE_VS: &str = r#"
+struct VsIn { @location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>, @location(2) color: vec4<f32> };
+
+@vertex fn vs(v: VsIn) -> VsOut {
+    var o: VsOut;
+    o.clip = u.view_proj * vec4<f32>(v.pos, 1.0);
+    o.normal = v.normal;
+    o.color = v.color;
+    return o;
 }
 "#;
 
@@ -74,32 +81,48 @@ pub fn scene(
 ) -> (wgpu::RenderPipeline, wgpu::RenderPipeline) {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("vguide scene"),
-        source: wgpu::ShaderSource::Wgsl(SCENE_SHADER.into()),
+        source: wgpu::ShaderSource::Wgsl(format!("{SCENE_COMMON}{SCENE_VS}").into()),
     });
     let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
         label: Some("vguide scene"),
         bind_group_layouts: &[Some(uniform_layout)],
         immediate_size: 0,
     });
-    let opaque = pipeline(device, &layout, &module, wgpu::BlendState::REPLACE, true);
+    let attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
+    let vertices = wgpu::VertexBufferLayout {
+        array_stride: std::mem::size_of::<Vertex>() as u64,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &attrs,
+    };
+    let opaque = pipeline(
+        device,
+        &layout,
+        &module,
+        vertices.clone(),
+        wgpu::BlendState::REPLACE,
+        true,
+    );
     let transparent = pipeline(
         device,
         &layout,
         &module,
+        vertices,
         wgpu::BlendState::ALPHA_BLENDING,
         false,
     );
     (opaque, transparent)
 }
 
-fn pipeline(
+/// A pipeline into the offscreen target: entry points `vs` and `fs` of `module`, triangle
+/// lists drawn from both sides, depth tested.
+pub fn pipeline(
     device: &wgpu::Device,
     layout: &wgpu::PipelineLayout,
     module: &wgpu::ShaderModule,
+    vertices: wgpu::VertexBufferLayout<'_>,
     blend: wgpu::BlendState,
     depth_write: bool,
 ) -> wgpu::RenderPipeline {
-    let attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some("vguide scene"),
         layout: Some(layout),
@@ -107,11 +130,7 @@ fn pipeline(
             module,
             entry_point: Some("vs"),
             compilation_options: Default::default(),
-            buffers: &[Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<Vertex>() as u64,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &attrs,
-            })],
+            buffers: &[Some(vertices)],
         },
         primitive: wgpu::PrimitiveState {
             topology: wgpu::PrimitiveTopology::TriangleList,

@@ -4,6 +4,7 @@
 use crate::camera::OrbitCamera;
 use crate::model::Model;
 use crate::render::{SceneCallback, SceneFrame};
+use crate::robot_mesh::RobotFrame;
 use crate::scene;
 use eframe::egui_wgpu;
 use std::sync::Arc;
@@ -11,7 +12,8 @@ use std::sync::Arc;
 /// Background of the scene (linear RGBA).
 const CLEAR: [f64; 4] = [0.93, 0.94, 0.96, 1.0];
 
-/// Builds the scene and, when `visible`, paints it on `rect`; returns its triangle count.
+/// Builds the scene and, when `visible`, paints it on `rect`; returns its triangle count
+/// (the robot's meshes included, drawn from their own buffer: `robot_mesh.rs`).
 pub fn scene(
     ui: &egui::Ui,
     rect: egui::Rect,
@@ -21,7 +23,10 @@ pub fn scene(
     visible: bool,
 ) -> usize {
     let sc = scene::build(model, now_s);
-    let triangles = sc.opaque.triangles() + sc.transparent.triangles();
+    let robot = RobotFrame::of(model);
+    let triangles = sc.opaque.triangles()
+        + sc.transparent.triangles()
+        + robot.as_ref().map_or(0, |r| r.meshes.triangles());
     let mut mesh = sc.opaque;
     let opaque_indices = mesh.indices.len() as u32;
     mesh.append(&sc.transparent);
@@ -38,6 +43,7 @@ pub fn scene(
             (rect.height() * ppp).round() as u32,
         ],
         clear: CLEAR,
+        robot,
     };
     if visible {
         ui.painter().add(egui_wgpu::Callback::new_paint_callback(
