@@ -67,6 +67,8 @@ pub struct Status {
     /// Screen positions of the shown key points (`(-1, -1)` behind the camera) and the tool.
     pub key_points_px: Vec<(f32, f32)>,
     pub tool_px: Option<(f32, f32)>,
+    /// The robot's base, link origins and tool on screen, CSS px.
+    pub robot_px: Vec<(f32, f32)>,
     pub selected: Option<usize>,
     /// `performance.now()` when the first state frame was drawn, ms.
     pub first_frame_ms: Option<f64>,
@@ -153,6 +155,7 @@ impl Status {
                 self.tool_px
                     .map_or(StatusValue::Null, |(x, y)| StatusValue::Point(x, y)),
             ),
+            ("robot_px", StatusValue::Points(self.robot_px.clone())),
             ("selected", self.selected.map(|s| s as f64).into()),
             ("first_frame_ms", self.first_frame_ms.into()),
             ("can_control", self.can_control.into()),
@@ -283,6 +286,7 @@ mod tests {
                 "session",
                 "key_points_px",
                 "tool_px",
+                "robot_px",
                 "selected",
                 "first_frame_ms",
                 "can_control",

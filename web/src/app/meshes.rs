@@ -23,6 +23,9 @@ pub struct MeshFetch {
 impl AppState {
     /// The session and mesh URL of the model's robot.
     fn meshes_wanted(&self) -> Option<(String, String)> {
+        if !self.meshes_enabled {
+            return None;
+        }
         let session = self.model.session_id.clone()?;
         let url = self.model.robot.as_ref()?.meshes_url.clone()?;
         Some((session, url))

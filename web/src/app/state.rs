@@ -57,6 +57,8 @@ pub struct AppState {
     pub(super) meshes_fetch: Option<super::meshes::MeshFetch>,
     /// Mesh requests sent (numbers them).
     pub(super) meshes_fetches: u32,
+    /// `?meshes=off`: draw robots by their description's shapes only (slow machines, tests).
+    pub meshes_enabled: bool,
     /// When the session was last looked up while disconnected (viewer clock, s).
     pub(super) last_session_check_s: f64,
     /// The page's URL query to show (`?session=…&token=…`), set when the session changes.
@@ -85,6 +87,7 @@ impl AppState {
             resolving: None,
             meshes_fetch: None,
             meshes_fetches: 0,
+            meshes_enabled: true,
             last_session_check_s: f64::NEG_INFINITY,
             url_query: None,
             controls: Controls::default(),
@@ -167,6 +170,7 @@ impl AppState {
             session: m.session_id.clone(),
             key_points_px: v.key_points_px.clone(),
             tool_px: v.tool_px,
+            robot_px: v.robot_px.clone(),
             selected: m.selected,
             first_frame_ms: timing.first_frame_ms,
             can_control: m.can_control,

@@ -44,8 +44,10 @@ impl App {
             token: token.clone(),
             ..Default::default()
         };
+        let mut state = AppState::new(model, ApiClient::new(Box::new(transport), token));
+        state.meshes_enabled = query_param("meshes").as_deref() != Some("off");
         Self {
-            state: AppState::new(model, ApiClient::new(Box::new(transport), token)),
+            state,
             timing: FrameTiming::default(),
             probe: MainThreadProbe::new(),
             scene_scale: query_param("scene_scale")

@@ -45,6 +45,10 @@ pub struct View3d {
     /// Screen positions of the shown key points and the tool, points (this frame's).
     pub key_points_px: Vec<(f32, f32)>,
     pub tool_px: Option<(f32, f32)>,
+    /// Screen positions of the robot's base, link origins and tool, points (this frame's).
+    pub robot_px: Vec<(f32, f32)>,
+    /// The session the camera was last fitted to the robot for ([`Self::fit_robot`]).
+    fitted_for: Option<String>,
     /// The rotation rings around the tool (operators, no key point selected).
     pub rings: Option<Rings>,
     /// Screen positions of the scenario's reference path, points (this frame's).
@@ -76,6 +80,8 @@ impl Default for View3d {
             press_pos: None,
             key_points_px: Vec::new(),
             tool_px: None,
+            robot_px: Vec::new(),
+            fitted_for: None,
             rings: None,
             reference_px: Vec::new(),
             last_hand_m: None,
@@ -106,11 +112,52 @@ impl View3d {
         viewport(self.rect)
     }
 
+    /// Once per session, on its first state: when the default view does not show the whole
+    /// arm (another robot than the default, a home elsewhere), aim at the middle of the arm
+    /// from its front-left, far enough to see base and tool (docs/robots.md "Drawing").
+    fn fit_robot(&mut self, model: &Model) {
+        let (Some(st), Some(session)) = (&model.state, &model.session_id) else {
+            return;
+        };
+        if self.fitted_for.as_ref() == Some(session) {
+            return;
+        }
+        self.fitted_for = Some(session.clone());
+        let vp = self.viewport();
+        let r = self.rect;
+        let inside = |p: &nalgebra::Vector3<f64>| {
+            self.camera.project(p, &vp).is_some_and(|(x, y)| {
+                let (fx, fy) = ((x - r.min.x) / r.width(), (y - r.min.y) / r.height());
+                (0.15..=0.85).contains(&fx) && (0.05..=0.95).contains(&fy)
+            })
+        };
+        let points: Vec<nalgebra::Vector3<f64>> = std::iter::once(nalgebra::Vector3::zeros())
+            .chain(st.links.iter().map(|l| l.p()))
+            .chain(std::iter::once(st.tool.p()))
+            .collect();
+        if points.iter().all(inside) {
+            return;
+        }
+        let reach = points.iter().map(|p| p.norm()).fold(0.0, f64::max);
+        let tool = st.tool.p();
+        self.camera.target = nalgebra::Vector3::new(tool.x * 0.5, tool.y * 0.5, reach * 0.35);
+        self.camera.yaw_rad = tool.y.atan2(tool.x) + 0.35;
+        self.camera.distance_m = (2.2 * reach).max(1.35);
+    }
+
     /// Projects the key points, the tool, its rotation rings and the reference path for
     /// picking, the overlays and the test hooks.
     pub fn locate(&mut self, model: &Model) {
         let vp = self.viewport();
+        self.fit_robot(model);
         (self.key_points_px, self.tool_px) = picking::screen_points(&self.camera, &vp, model);
+        self.robot_px = model.state.as_ref().map_or_else(Vec::new, |st| {
+            std::iter::once(nalgebra::Vector3::zeros())
+                .chain(st.links.iter().map(|l| l.p()))
+                .chain(std::iter::once(st.tool.p()))
+                .filter_map(|p| self.camera.project(&p, &vp))
+                .collect()
+        });
         self.rings = match (&model.state, model.selected) {
             (Some(st), None) if model.controls_enabled() => {
                 rotate_handle::rings(&self.camera, &vp, &st.tool, &self.key_points_px)

@@ -1,0 +1,169 @@
+//! A Franka Panda (example-robot-data, 7 joints, COLLADA visuals) in the viewer, in headless
+//! Chromium: the viewer fetches the robot's meshes and draws them (docs/robots.md
+//! "Meshes"), which looks different from the skeleton it falls back to (`?meshes=off`) in
+//! the robot's screen box. Screenshots: `target/browser-panda-{meshes,skeleton}.png`.
+
+use serde_json::{Value, json};
+use std::path::PathBuf;
+use std::time::Duration;
+use vguide_tests::cdp::{Browser, Page};
+use vguide_tests::{TestServer, robot_data_dir};
+
+fn workspace() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// RGB(A) pixels of a PNG, its width and the channel count.
+fn pixels(png_bytes: &[u8]) -> anyhow::Result<(Vec<u8>, usize, usize)> {
+    let decoder = png::Decoder::new(std::io::Cursor::new(png_bytes));
+    let mut reader = decoder.read_info()?;
+    let mut buf = vec![0; reader.output_buffer_size().unwrap_or(0)];
+    let info = reader.next_frame(&mut buf)?;
+    let channels = info.color_type.samples();
+    buf.truncate((info.width * info.height) as usize * channels);
+    Ok((buf, info.width as usize, channels))
+}
+
+async fn status(page: &Page) -> anyhow::Result<Value> {
+    page.eval("window.vguideStatus || null").await
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
+    let dist = workspace().join("web/dist");
+    assert!(
+        dist.join("index.html").is_file(),
+        "the viewer bundle is missing: run `cargo xtask build-web` (cargo xtask test does)"
+    );
+    let dir = tempfile::tempdir()?;
+    let mut cfg = vguide_server::config::Config::for_tests(dir.path().join("b.db"));
+    cfg.web_dir = dist;
+    let urdf = robot_data_dir().join("robots/panda_description/urdf/panda.urdf");
+    cfg.robots = vec![
+        format!("panda={}", urdf.display())
+            .parse()
+            .map_err(anyhow::Error::msg)?,
+    ];
+    let srv = TestServer::spawn_with(cfg).await?;
+    let s = srv
+        .api()
+        .create_session(&json!({ "clock": "realtime", "robot": "panda" }))
+        .await?;
+    let browser = Browser::launch().await?;
+    let base = format!("{}/?session={}&token={}", srv.base, s.id, s.token);
+
+    let page = browser.page(&base, 1280, 800).await?;
+    let st = page
+        .wait_for(
+            "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 10 \
+             && vguideStatus.robot_mesh_triangles > 100000",
+            Duration::from_secs(90),
+        )
+        .await;
+    if st.is_err() {
+        eprintln!("console: {}", page.console());
+    }
+    st?;
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let st = status(&page).await?;
+    eprintln!(
+        "BROWSER panda: {} mesh triangles, {} triangles drawn, frame cost {:.1} ms",
+        st["robot_mesh_triangles"],
+        st["triangles"],
+        st["frame_cost_ms"].as_f64().unwrap_or(f64::NAN)
+    );
+    let meshes = page.screenshot().await?;
+    let robot_px: Vec<[f64; 2]> = st["robot_px"]
+        .as_array()
+        .map(|a| a.iter().map(vguide_tests::arr::<2>).collect())
+        .unwrap_or_default();
+    assert_eq!(
+        robot_px.len(),
+        9,
+        "base, 7 links and the tool on screen: {robot_px:?}"
+    );
+    page.close().await?;
+
+    let page = browser
+        .page(&format!("{base}&meshes=off"), 1280, 800)
+        .await?;
+    page.wait_for(
+        "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 10",
+        Duration::from_secs(90),
+    )
+    .await?;
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let st = status(&page).await?;
+    assert_eq!(st["robot_mesh_triangles"], Value::Null);
+    eprintln!(
+        "BROWSER panda as skeleton: {} triangles drawn, frame cost {:.1} ms",
+        st["triangles"],
+        st["frame_cost_ms"].as_f64().unwrap_or(f64::NAN)
+    );
+    let skeleton = page.screenshot().await?;
+    page.close().await?;
+    let target = workspace().join("target");
+    std::fs::create_dir_all(&target)?;
+    std::fs::write(target.join("browser-panda-meshes.png"), &meshes)?;
+    std::fs::write(target.join("browser-panda-skeleton.png"), &skeleton)?;
+
+    // The robot's screen box: its base, link origins and tool, 60 px around.
+    let (a, width, ch) = pixels(&meshes)?;
+    let (b, _, _) = pixels(&skeleton)?;
+    let height = a.len() / ch / width;
+    let lo = |k: usize| robot_px.iter().map(|p| p[k]).fold(f64::MAX, f64::min) - 60.0;
+    let hi = |k: usize| robot_px.iter().map(|p| p[k]).fold(f64::MIN, f64::max) + 60.0;
+    let (x0, x1) = (lo(0).max(0.0) as usize, (hi(0) as usize).min(width - 1));
+    let (y0, y1) = (lo(1).max(0.0) as usize, (hi(1) as usize).min(height - 1));
+    // The background: the screenshot's most common colour.
+    let mut counts = std::collections::HashMap::<[u8; 3], usize>::new();
+    for px in a.chunks(ch) {
+        *counts.entry([px[0], px[1], px[2]]).or_default() += 1;
+    }
+    let bg = counts
+        .into_iter()
+        .max_by_key(|(_, n)| *n)
+        .map(|(c, _)| c)
+        .unwrap_or([0; 3]);
+    let background = |px: &[u8]| {
+        px.iter()
+            .zip(bg)
+            .map(|(u, v)| (*u as i32 - v as i32).abs())
+            .sum::<i32>()
+            < 24
+    };
+    let (mut robot_mesh, mut robot_skel, mut differ, mut total) = (0, 0, 0, 0);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let i = (y * width + x) * ch;
+            let (pa, pb) = (&a[i..i + 3], &b[i..i + 3]);
+            total += 1;
+            robot_mesh += usize::from(!background(pa));
+            robot_skel += usize::from(!background(pb));
+            let d: i32 = pa
+                .iter()
+                .zip(pb)
+                .map(|(u, v)| (*u as i32 - *v as i32).abs())
+                .sum();
+            differ += usize::from(d > 40);
+        }
+    }
+    eprintln!(
+        "BROWSER panda box {}×{} px: {:.1} % drawn with meshes, {:.1} % as skeleton, {:.1} % differ",
+        x1 - x0,
+        y1 - y0,
+        100.0 * robot_mesh as f64 / total as f64,
+        100.0 * robot_skel as f64 / total as f64,
+        100.0 * differ as f64 / total as f64
+    );
+    assert!(
+        robot_mesh as f64 > 0.05 * total as f64,
+        "too little drawn in the robot's box"
+    );
+    assert!(
+        differ as f64 > 0.03 * total as f64,
+        "the meshes look like the skeleton"
+    );
+    srv.stop().await?;
+    Ok(())
+}
