@@ -1,7 +1,8 @@
 //! A Franka Panda (example-robot-data, 7 joints, COLLADA visuals) in the viewer, in headless
 //! Chromium: the viewer fetches the robot's meshes and draws them (docs/robots.md
 //! "Meshes"), which looks different from the skeleton it falls back to (`?meshes=off`) in
-//! the robot's screen box. Screenshots: `target/browser-panda-{meshes,skeleton}.png`.
+//! the robot's screen box; an operator teaches it a guide by dragging its tool and follows
+//! it. Screenshots: `target/browser-panda-{meshes,taught,skeleton}.png`.
 
 use serde_json::{Value, json};
 use std::path::PathBuf;
@@ -28,6 +29,25 @@ async fn status(page: &Page) -> anyhow::Result<Value> {
     page.eval("window.vguideStatus || null").await
 }
 
+/// Clicks a named control of `vguideStatus.controls`.
+async fn click(page: &Page, name: &str) -> anyhow::Result<()> {
+    let v = page
+        .wait_for(
+            &format!("window.vguideStatus && vguideStatus.controls[{name:?}]"),
+            Duration::from_secs(20),
+        )
+        .await?;
+    let r = vguide_tests::arr::<4>(&v);
+    let (x, y) = (r[0] + r[2] / 2.0, r[1] + r[3] / 2.0);
+    page.mouse("mouseMoved", x, y, false).await?;
+    tokio::time::sleep(Duration::from_millis(150)).await;
+    page.mouse("mousePressed", x, y, true).await?;
+    tokio::time::sleep(Duration::from_millis(120)).await;
+    page.mouse("mouseReleased", x, y, false).await?;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    Ok(())
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
     let dist = workspace().join("web/dist");
@@ -52,6 +72,25 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
     let browser = Browser::launch().await?;
     let base = format!("{}/?session={}&token={}", srv.base, s.id, s.token);
 
+    // The skeleton first (`?meshes=off`), then the meshes: the same arm pose and camera.
+    let page = browser
+        .page(&format!("{base}&meshes=off"), 1280, 800)
+        .await?;
+    page.wait_for(
+        "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 10",
+        Duration::from_secs(90),
+    )
+    .await?;
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let st = status(&page).await?;
+    assert_eq!(st["robot_mesh_triangles"], Value::Null);
+    eprintln!(
+        "BROWSER panda as skeleton: {} triangles drawn, frame cost {:.1} ms",
+        st["triangles"],
+        st["frame_cost_ms"].as_f64().unwrap_or(f64::NAN)
+    );
+    let skeleton = page.screenshot().await?;
+    page.close().await?;
     let page = browser.page(&base, 1280, 800).await?;
     let st = page
         .wait_for(
@@ -82,26 +121,66 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
         9,
         "base, 7 links and the tool on screen: {robot_px:?}"
     );
+
+    // Teach the Panda in the browser: drag the tool three times, recording a key point with
+    // space at the end of each drag, finish, and follow the new guide.
+    let p0 = vguide_tests::arr::<3>(&s.state().await?["tool"]["position"]);
+    for _ in 0..3 {
+        let tool = vguide_tests::arr::<2>(&status(&page).await?["tool_px"]);
+        let (x0, y0) = (tool[0], tool[1]);
+        page.mouse("mouseMoved", x0, y0, false).await?;
+        tokio::time::sleep(Duration::from_millis(200)).await;
+        page.mouse("mousePressed", x0, y0, true).await?;
+        for k in 1..=20 {
+            let u = k as f64 / 20.0;
+            page.mouse("mouseMoved", x0 + 50.0 * u, y0 + 10.0 * u, true)
+                .await?;
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        tokio::time::sleep(Duration::from_millis(1200)).await;
+        let n = status(&page).await?["recorded"].as_f64().unwrap_or(0.0);
+        page.key(" ", "Space", 32, 0).await?;
+        page.wait_for(
+            &format!("vguideStatus.recorded > {n}"),
+            Duration::from_secs(20),
+        )
+        .await?;
+        page.mouse("mouseReleased", x0 + 50.0, y0 + 10.0, false)
+            .await?;
+        page.wait_for("vguideStatus.drag === 'none'", Duration::from_secs(20))
+            .await?;
+    }
+    let p1 = vguide_tests::arr::<3>(&s.state().await?["tool"]["position"]);
+    let moved =
+        ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2) + (p1[2] - p0[2]).powi(2)).sqrt();
+    assert!(moved > 0.03, "dragging moved the Panda's tool by {moved} m");
+    click(&page, "finish").await?;
+    page.wait_for("vguideStatus.guide_version === 1", Duration::from_secs(30))
+        .await?;
+    let st = s.state().await?;
+    assert_eq!(st["robot"], "panda");
+    let gid = st["guide"]["id"].as_i64().expect("a guide attached");
+    let g = srv.api().get(&format!("/api/v1/guides/{gid}")).await?;
+    let kps = g.json["key_points"].as_array().map_or(0, Vec::len);
+    eprintln!(
+        "BROWSER panda taught: guide {gid} v1 with {kps} key points, tool moved {moved:.3} m"
+    );
+    assert!(kps >= 3, "{}", g.json);
+    click(&page, "mode:guided").await?;
+    tokio::time::timeout(Duration::from_secs(20), async {
+        while s.state().await?["mode"] != "guided" {
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        }
+        anyhow::Ok(())
+    })
+    .await??;
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    std::fs::write(
+        workspace().join("target/browser-panda-taught.png"),
+        page.screenshot().await?,
+    )?;
     page.close().await?;
 
-    let page = browser
-        .page(&format!("{base}&meshes=off"), 1280, 800)
-        .await?;
-    page.wait_for(
-        "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 10",
-        Duration::from_secs(90),
-    )
-    .await?;
-    tokio::time::sleep(Duration::from_secs(1)).await;
-    let st = status(&page).await?;
-    assert_eq!(st["robot_mesh_triangles"], Value::Null);
-    eprintln!(
-        "BROWSER panda as skeleton: {} triangles drawn, frame cost {:.1} ms",
-        st["triangles"],
-        st["frame_cost_ms"].as_f64().unwrap_or(f64::NAN)
-    );
-    let skeleton = page.screenshot().await?;
-    page.close().await?;
     let target = workspace().join("target");
     std::fs::create_dir_all(&target)?;
     std::fs::write(target.join("browser-panda-meshes.png"), &meshes)?;
