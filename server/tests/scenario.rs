@@ -58,7 +58,7 @@ fn public_reference_is_sampled_every_5_mm_or_less_end_to_end() {
     let (_, sc) = contour();
     let public = sc.public();
     assert_eq!(public.name, "contour");
-    assert_eq!(public.start_q, sc.start_q);
+    assert_eq!(public.start_q, sc.start_q[..6]);
     let r = &public.reference;
     assert!(r.len() > 50, "{} public samples", r.len());
     for w in r.windows(2) {

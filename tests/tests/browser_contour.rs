@@ -303,7 +303,11 @@ fn line(m: &Value) -> String {
     )
 }
 
+// About 10 minutes on 2 cores (software-rendered frames): run by `cargo xtask test --full`
+// (or `cargo test -p vguide-tests --test browser_contour -- --include-ignored`), not by CI's
+// `cargo xtask test`, which must stay under 45 minutes from a cold clone.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "slow (~10 min): cargo xtask test --full"]
 async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     let (srv, _dir) = viewer_server().await?;
     let api = srv.api();

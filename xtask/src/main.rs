@@ -33,7 +33,8 @@ fn main() -> Result<()> {
                  postgresql, the example-robot-data wheel), then fmt,\n              \
                  clippy, wasm32 check, dependency-boundary check, docs, the viewer\n              \
                  bundle and all tests (browser tests included; the API, teaching,\n              \
-                 storage and durability suites on SQLite and on a throwaway Postgres)\n  \
+                 storage and durability suites on SQLite and on a throwaway Postgres);\n              \
+                 --full also runs the slow ones (the ~10 min browser contour task)\n  \
                  build-web   build the WASM viewer into web/dist/\n  \
                  robot-data  fetch and unpack example-robot-data 6.0.0 (Panda, UR) into\n              \
                  target/robot-data/ (docs/robots.md) and print its package root"
@@ -185,7 +186,12 @@ fn ensure_postgresql() -> Result<()> {
     )
 }
 
-fn test(_args: &[String]) -> Result<()> {
+fn test(args: &[String]) -> Result<()> {
+    // `--full` also runs the tests marked slow (`#[ignore]`: the ~10 min browser contour).
+    let full = args.iter().any(|a| a == "--full");
+    if let Some(a) = args.iter().find(|a| *a != "--full") {
+        bail!("unknown argument `{a}` to `cargo xtask test` (only --full)");
+    }
     ensure_wasm_target()?;
     ensure_chromium()?;
     ensure_postgresql()?;
@@ -224,9 +230,12 @@ fn test(_args: &[String]) -> Result<()> {
         .env("RUSTDOCFLAGS", "-D warnings"))?;
     // The browser tests load the viewer bundle.
     web::build_web()?;
-    run(cargo()
-        .args(["test", "--workspace"])
-        .env("VGUIDE_ROBOT_DATA", &robot_data))?;
+    let mut test = cargo();
+    test.args(["test", "--workspace"]);
+    if full {
+        test.args(["--", "--include-ignored"]);
+    }
+    run(test.env("VGUIDE_ROBOT_DATA", &robot_data))?;
     eprintln!("xtask> all checks passed");
     Ok(())
 }

@@ -718,6 +718,25 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("parse"), "{e}");
+        // Not a chain: a second revolute branch leaves the default tip ambiguous, naming
+        // both ends; with the tip given, the other branch is held locked.
+        let branch = chain(
+            6,
+            r#"<link name="b"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+            <joint name="side" type="revolute"><parent link="l2"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="5" velocity="1"/></joint>"#,
+        );
+        let e = load_text(&branch, None).unwrap_err().to_string();
+        assert!(e.contains("side") && e.contains("j5"), "{e}");
+        let m = load_text(&branch, Some("tcp")).unwrap();
+        assert_eq!(m.locked_joints, vec![("side".to_string(), 0.0)]);
+        // A planar joint on the chain names it.
+        let planar = chain(6, "").replacen(
+            r#"name="j3" type="revolute""#,
+            r#"name="j3" type="planar""#,
+            1,
+        );
+        let e = load_text(&planar, None).unwrap_err().to_string();
+        assert!(e.contains("j3"), "{e}");
     }
 
     #[test]
