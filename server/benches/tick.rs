@@ -36,13 +36,7 @@ fn robots() -> Vec<(String, Arc<RobotModel>, JointArray)> {
         Arc::new(RobotModel::ur5e()),
         UR5E_HOME_Q,
     )];
-    let root = std::env::var_os("VGUIDE_ROBOT_DATA")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| {
-            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(
-                "../target/robot-data/example-robot-data-6.0.0/cmeel.prefix/share/example-robot-data",
-            )
-        });
+    let root = vguide_server::robot::example_robot_data_root();
     let specs = [
         ("panda", "robots/panda_description/urdf/panda.urdf"),
         ("ur10", "robots/ur_description/urdf/ur10_robot.urdf"),

@@ -44,13 +44,7 @@ struct Sample {
 
 /// The unpacked example-robot-data package root (`package://example-robot-data/`).
 fn robot_data() -> PathBuf {
-    let root = std::env::var_os("VGUIDE_ROBOT_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(
-            "../target/robot-data/example-robot-data-6.0.0/cmeel.prefix/share/example-robot-data",
-        )
-        });
+    let root = vguide_server::robot::example_robot_data_root();
     assert!(
         root.is_dir(),
         "example-robot-data is not at {}: run `cargo xtask robot-data` (cargo xtask test does)",

@@ -364,6 +364,31 @@ impl Page {
         Ok(())
     }
 
+    /// The centre of the viewer's named control (`vguideStatus.controls[name]`, CSS px), once
+    /// the viewer shows it.
+    pub async fn control(&self, name: &str) -> Result<(f64, f64)> {
+        let v = self
+            .wait_for(
+                &format!("window.vguideStatus && vguideStatus.controls[{name:?}]"),
+                Duration::from_secs(20),
+            )
+            .await?;
+        let r: [f64; 4] = std::array::from_fn(|i| v[i].as_f64().unwrap_or(f64::NAN));
+        Ok((r[0] + r[2] / 2.0, r[1] + r[3] / 2.0))
+    }
+
+    /// Clicks the viewer's named control with real mouse events.
+    pub async fn click_control(&self, name: &str) -> Result<()> {
+        let (x, y) = self.control(name).await?;
+        self.mouse("mouseMoved", x, y, false).await?;
+        tokio::time::sleep(Duration::from_millis(150)).await;
+        self.mouse("mousePressed", x, y, true).await?;
+        tokio::time::sleep(Duration::from_millis(120)).await;
+        self.mouse("mouseReleased", x, y, false).await?;
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        Ok(())
+    }
+
     /// A PNG screenshot of the viewport.
     pub async fn screenshot(&self) -> Result<Vec<u8>> {
         use base64_decode as b64;

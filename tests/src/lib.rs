@@ -485,13 +485,7 @@ pub fn arr<const N: usize>(v: &Value) -> [f64; N] {
 /// The unpacked example-robot-data package root (`package://example-robot-data/`) that
 /// `cargo xtask test` fetches (`VGUIDE_ROBOT_DATA`, else under `target/robot-data/`).
 pub fn robot_data_dir() -> PathBuf {
-    let root = std::env::var_os("VGUIDE_ROBOT_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(
-                "../target/robot-data/example-robot-data-6.0.0/cmeel.prefix/share/example-robot-data",
-            )
-        });
+    let root = vguide_server::robot::example_robot_data_root();
     assert!(
         root.is_dir(),
         "example-robot-data is not at {}: run `cargo xtask robot-data` (cargo xtask test does)",

@@ -60,30 +60,6 @@ fn num(st: &Value, key: &str) -> f64 {
     st[key].as_f64().unwrap_or(f64::NAN)
 }
 
-/// The centre of a named control, CSS px.
-async fn control(page: &Page, name: &str) -> anyhow::Result<(f64, f64)> {
-    let v = page
-        .wait_for(
-            &format!("window.vguideStatus && vguideStatus.controls[{name:?}]"),
-            Duration::from_secs(20),
-        )
-        .await?;
-    let r = arr::<4>(&v);
-    Ok((r[0] + r[2] / 2.0, r[1] + r[3] / 2.0))
-}
-
-/// Clicks a named control.
-async fn click(page: &Page, name: &str) -> anyhow::Result<()> {
-    let (x, y) = control(page, name).await?;
-    page.mouse("mouseMoved", x, y, false).await?;
-    tokio::time::sleep(Duration::from_millis(150)).await;
-    page.mouse("mousePressed", x, y, true).await?;
-    tokio::time::sleep(Duration::from_millis(120)).await;
-    page.mouse("mouseReleased", x, y, false).await?;
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    Ok(())
-}
-
 /// Waits for `n` more rendered frames (each shows what the page knew then).
 async fn frames(page: &Page, n: u64) -> anyhow::Result<Value> {
     let f0 = num(&status(page).await?, "render_frames") as u64;
@@ -341,14 +317,14 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     ];
     let mut before = Vec::new();
     for name in fixed {
-        control(&page, name).await?;
+        page.control(name).await?;
         before.push(status(&page).await?["controls"][name].clone());
     }
     let view_before = status(&page).await?["view_rect"].clone();
 
     // ---- Phase 1: key points in `free`.
     // Down to the path's height, from the front (shift: the hand moves on the vertical).
-    click(&page, "view:front").await?;
+    page.click_control("view:front").await?;
     let st = frames(&page, 3).await?;
     let dz0 = num(&st, "reference_dz_mm");
     eprintln!("CONTOUR start: {dz0:.1} mm above the path");
@@ -389,7 +365,7 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
         .await?;
 
     // From above, zoomed onto the board (the wheel), ctrl: the hand stays at this height.
-    click(&page, "view:top").await?;
+    page.click_control("view:top").await?;
     let view = arr::<4>(&status(&page).await?["view_rect"]);
     let centre = (view[0] + view[2] / 2.0, view[1] + view[3] / 2.0);
     for _ in 0..3 {
@@ -455,7 +431,7 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
         .await?;
     page.wait_for("vguideStatus.drag === 'none'", Duration::from_secs(10))
         .await?;
-    click(&page, "finish").await?;
+    page.click_control("finish").await?;
     page.wait_for(
         "vguideStatus.guide_version !== null && vguideStatus.recorded === 0",
         Duration::from_secs(20),
@@ -472,7 +448,7 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     assert!(kps >= 5, "phase 1 recorded {kps} key points");
 
     // ---- Phase 2: orientations with the rotation rings in `guided_translation`.
-    click(&page, "mode:guided_translation").await?;
+    page.click_control("mode:guided_translation").await?;
     page.wait_for(
         "vguideStatus.recording_line === 'nothing recorded yet'",
         Duration::from_secs(10),
@@ -521,7 +497,7 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
         turn_ring(&page, 0, 0.0, true).await?;
     }
     save_shot(&page, "contour-phase2").await?;
-    click(&page, "finish").await?;
+    page.click_control("finish").await?;
     let v1 = g1["version"].as_u64().unwrap_or(1);
     page.wait_for(
         &format!("vguideStatus.guide_version > {v1} && vguideStatus.recorded === 0"),
@@ -533,10 +509,10 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     eprintln!("CONTOUR phase 2: {} (change {})", line(&m2), g2["change"]);
 
     // ---- Refinement in `soft`: one portion sampled continuously.
-    click(&page, "mode:soft").await?;
+    page.click_control("mode:soft").await?;
     tokio::time::sleep(Duration::from_millis(800)).await;
     // The tool is at the first key point: redraw the first 10 cm of the path.
-    click(&page, "sample").await?;
+    page.click_control("sample").await?;
     page.wait_for("vguideStatus.sampling === true", Duration::from_secs(10))
         .await?;
     let st = frames(&page, 2).await?;
@@ -567,7 +543,7 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     // Letting go stops the sampling.
     page.wait_for("vguideStatus.sampling === false", Duration::from_secs(10))
         .await?;
-    click(&page, "finish").await?;
+    page.click_control("finish").await?;
     let v2 = g2["version"].as_u64().unwrap_or(0);
     page.wait_for(
         &format!("vguideStatus.guide_version > {v2}"),

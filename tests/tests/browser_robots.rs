@@ -29,25 +29,6 @@ async fn status(page: &Page) -> anyhow::Result<Value> {
     page.eval("window.vguideStatus || null").await
 }
 
-/// Clicks a named control of `vguideStatus.controls`.
-async fn click(page: &Page, name: &str) -> anyhow::Result<()> {
-    let v = page
-        .wait_for(
-            &format!("window.vguideStatus && vguideStatus.controls[{name:?}]"),
-            Duration::from_secs(20),
-        )
-        .await?;
-    let r = vguide_tests::arr::<4>(&v);
-    let (x, y) = (r[0] + r[2] / 2.0, r[1] + r[3] / 2.0);
-    page.mouse("mouseMoved", x, y, false).await?;
-    tokio::time::sleep(Duration::from_millis(150)).await;
-    page.mouse("mousePressed", x, y, true).await?;
-    tokio::time::sleep(Duration::from_millis(120)).await;
-    page.mouse("mouseReleased", x, y, false).await?;
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    Ok(())
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
     let dist = workspace().join("web/dist");
@@ -154,7 +135,7 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
     let moved =
         ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2) + (p1[2] - p0[2]).powi(2)).sqrt();
     assert!(moved > 0.03, "dragging moved the Panda's tool by {moved} m");
-    click(&page, "finish").await?;
+    page.click_control("finish").await?;
     page.wait_for("vguideStatus.guide_version === 1", Duration::from_secs(30))
         .await?;
     let st = s.state().await?;
@@ -166,7 +147,7 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
         "BROWSER panda taught: guide {gid} v1 with {kps} key points, tool moved {moved:.3} m"
     );
     assert!(kps >= 3, "{}", g.json);
-    click(&page, "mode:guided").await?;
+    page.click_control("mode:guided").await?;
     tokio::time::timeout(Duration::from_secs(20), async {
         while s.state().await?["mode"] != "guided" {
             tokio::time::sleep(Duration::from_millis(200)).await;

@@ -15,6 +15,7 @@ pub mod catalogue;
 pub mod home;
 pub mod mesh;
 pub mod urdf;
+pub mod visuals;
 
 use nalgebra::{
     Isometry3, Matrix3, Matrix6, SMatrix, SVector, Unit, UnitQuaternion, Vector3, Vector6,
@@ -32,6 +33,19 @@ pub type JointArray = [f64; MAX_DOF];
 pub type Jacobian = SMatrix<f64, 6, MAX_DOF>;
 /// A joint-space vector for linear algebra (entries past the dof zero).
 pub type JointVector = SVector<f64, MAX_DOF>;
+
+/// Where `cargo xtask robot-data` unpacks example-robot-data (the folder
+/// `package://example-robot-data/` points at; docs/robots.md): `VGUIDE_ROBOT_DATA`, else under
+/// the workspace's `target/`. For the tests and the tick bench; it may not exist.
+pub fn example_robot_data_root() -> PathBuf {
+    std::env::var_os("VGUIDE_ROBOT_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(
+                "../target/robot-data/example-robot-data-6.0.0/cmeel.prefix/share/example-robot-data",
+            )
+        })
+}
 
 /// `q` padded to [`MAX_DOF`] with zeros.
 pub fn pad(q: &[f64]) -> JointArray {
