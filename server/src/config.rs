@@ -84,6 +84,10 @@ pub struct Config {
     /// link), `collision` (draw the link's collision geometry) or `primitive`.
     #[arg(long, env = "VGUIDE_ROBOT_MISSING_MESHES", default_value = "error")]
     pub robot_missing_meshes: crate::robot::urdf::MissingMeshes,
+    /// Address external plants' bridge sockets listen on, one ephemeral UDP port per session
+    /// (docs/bridge.md).
+    #[arg(long, env = "VGUIDE_BRIDGE_BIND", default_value = "127.0.0.1")]
+    pub bridge_bind: std::net::IpAddr,
 }
 
 impl Config {
@@ -156,6 +160,7 @@ impl Config {
             robot_paths: Vec::new(),
             robot_homes: Vec::new(),
             robot_missing_meshes: Default::default(),
+            bridge_bind: std::net::Ipv4Addr::LOCALHOST.into(),
         }
     }
 }

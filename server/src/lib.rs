@@ -11,6 +11,7 @@
 
 pub mod api;
 pub mod auth;
+pub mod bridge;
 pub mod compute;
 pub mod config;
 pub mod control;

@@ -14,9 +14,11 @@
 //! - [`decimate`]: continuous recordings into key points (Ramer–Douglas–Peucker on poses).
 //! - [`guide`]: serde model and validation with typed errors.
 //! - [`robot_mesh`]: the robot's visual meshes on the wire (binary).
+//! - [`bridge`]: the external-plant bridge's UDP datagrams and a blocking client.
 
 pub mod akima;
 mod arclen;
+pub mod bridge;
 pub mod decimate;
 pub mod edit;
 pub mod guide;

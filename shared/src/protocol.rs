@@ -5,6 +5,9 @@
 use crate::guide::{KeyPoint, Parameterization, Pose};
 use serde::{Deserialize, Serialize};
 
+mod plant;
+pub use plant::{BridgeCommandKind, BridgeEndpoint, BridgeStatus, PlantKind};
+
 /// Version of the WebSocket protocol; sent in the `hello` frame.
 pub const PROTOCOL_VERSION: u32 = 1;
 
@@ -46,6 +49,9 @@ pub enum ClockKind {
     Realtime,
     /// Stepped on request (`POST …/step`), deterministic.
     Manual,
+    /// External plants only: each state the bridge receives runs exactly one tick
+    /// (deterministic, for simulators and tests).
+    Lockstep,
 }
 
 /// Controller gains and limits of a session. Defaults are the paper's (Sec. 8.1).
@@ -220,6 +226,10 @@ pub enum FaultKind {
     GuideRejected,
     /// The command queue was full and a command was dropped.
     CommandQueueFull,
+    /// External plant: no state for `bridge_timeout_ms`; commands carry `hold`.
+    BridgeTimeout,
+    /// External plant: states resumed after a timeout (not a fault: the recovery event).
+    BridgeResumed,
 }
 
 /// A fault event.
@@ -276,6 +286,12 @@ pub struct SessionState {
     /// Metrics of the session's guide against its scenario, if the session has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub metrics: Option<GuideMetrics>,
+    /// The session's plant.
+    #[serde(default)]
+    pub plant: PlantKind,
+    /// The bridge of an external plant: its client, counters and hold state.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bridge: Option<BridgeStatus>,
 }
 
 /// What a recording is for (paper Sec. 7.4).
@@ -575,6 +591,16 @@ pub struct CreateSession {
     /// The robot (`GET /api/v1/robots`); the server's default (`ur5e`) if absent.
     #[serde(default)]
     pub robot: Option<String>,
+    /// `rapier` (default) or `external`: the arm is a robot driver or simulator behind the
+    /// UDP bridge (docs/bridge.md); the response then carries `bridge`.
+    #[serde(default)]
+    pub plant: Option<PlantKind>,
+    /// External plants: what the bridge commands (`joint_torque` default).
+    #[serde(default)]
+    pub command: Option<BridgeCommandKind>,
+    /// External plants: no state for this long gives `hold` commands (default 20, 1 ‥ 1000).
+    #[serde(default)]
+    pub bridge_timeout_ms: Option<u32>,
 }
 
 /// `POST /api/v1/sessions` response.
@@ -585,6 +611,9 @@ pub struct SessionCreated {
     /// Bearer token for every mutating call on this session and WS control messages.
     pub operator_token: String,
     pub state: SessionState,
+    /// External plants: the bridge endpoint and its token (returned once).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bridge: Option<BridgeEndpoint>,
 }
 
 /// `POST …/step`.
@@ -678,6 +707,16 @@ pub struct RobotJoint {
     pub upper_rad: Option<f64>,
     pub velocity_rad_per_s: Option<f64>,
     pub effort_n_m: Option<f64>,
+    /// The plant model's reflected rotor inertia, kg·m² (docs/robots.md), so an external
+    /// simulator can model the same arm.
+    #[serde(default)]
+    pub armature_kg_m2: f64,
+    /// Viscous joint damping, N·m·s/rad.
+    #[serde(default)]
+    pub damping_n_m_s_per_rad: f64,
+    /// Coulomb joint friction, N·m.
+    #[serde(default)]
+    pub friction_n_m: f64,
 }
 
 /// `GET /api/v1/robots[/{name}]`: a robot of the server's catalogue.

@@ -389,6 +389,31 @@ impl Page {
         Ok(())
     }
 
+    /// Clicks the viewer's key point `index` (`vguideStatus.key_points_px`) until the viewer
+    /// selects it (software-rendered frames are slow, and the first click can land while the
+    /// camera is still framing the guide); returns where it was clicked, CSS px.
+    pub async fn select_key_point(&self, index: usize) -> Result<[f64; 2]> {
+        let mut last_err = None;
+        for _ in 0..3 {
+            let st = self.eval("window.vguideStatus || null").await?;
+            let kp: [f64; 2] =
+                std::array::from_fn(|i| st["key_points_px"][index][i].as_f64().unwrap_or(f64::NAN));
+            self.drag((kp[0], kp[1]), (kp[0], kp[1]), 1, Duration::from_millis(50))
+                .await?;
+            match self
+                .wait_for(
+                    &format!("vguideStatus.selected === {index}"),
+                    Duration::from_secs(5),
+                )
+                .await
+            {
+                Ok(_) => return Ok(kp),
+                Err(e) => last_err = Some(e),
+            }
+        }
+        Err(last_err.unwrap_or_else(|| anyhow::anyhow!("key point {index} was not selected")))
+    }
+
     /// A PNG screenshot of the viewport.
     pub async fn screenshot(&self) -> Result<Vec<u8>> {
         use base64_decode as b64;

@@ -49,29 +49,6 @@ async fn status(page: &Page) -> anyhow::Result<Value> {
     page.eval("window.vguideStatus || null").await
 }
 
-/// Clicks key point `index` until the viewer selects it (software-rendered frames are
-/// slow, and the first click can land while the camera is still framing the guide);
-/// returns where it was clicked, CSS px.
-async fn select_key_point(page: &Page, index: usize) -> anyhow::Result<[f64; 2]> {
-    let mut last_err = None;
-    for _ in 0..3 {
-        let kp = arr::<2>(&status(page).await?["key_points_px"][index]);
-        page.drag((kp[0], kp[1]), (kp[0], kp[1]), 1, Duration::from_millis(50))
-            .await?;
-        match page
-            .wait_for(
-                &format!("vguideStatus.selected === {index}"),
-                Duration::from_secs(5),
-            )
-            .await
-        {
-            Ok(_) => return Ok(kp),
-            Err(e) => last_err = Some(e),
-        }
-    }
-    Err(last_err.unwrap_or_else(|| anyhow::anyhow!("key point {index} was not selected")))
-}
-
 /// A test server that serves the viewer bundle of `cargo xtask build-web`, on a fresh
 /// database in the returned temporary directory.
 async fn viewer_server() -> anyhow::Result<(TestServer, tempfile::TempDir)> {
@@ -203,7 +180,7 @@ async fn viewer_in_headless_chromium() -> anyhow::Result<()> {
     );
 
     // A real drag on key point 2's gizmo: click to select, then drag its centre (view plane).
-    let kp = select_key_point(&page, 2).await?;
+    let kp = page.select_key_point(2).await?;
     tokio::time::sleep(Duration::from_millis(200)).await;
     page.drag(
         (kp[0], kp[1]),

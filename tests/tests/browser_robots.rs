@@ -1,8 +1,10 @@
 //! A Franka Panda (example-robot-data, 7 joints, COLLADA visuals) in the viewer, in headless
 //! Chromium: the viewer fetches the robot's meshes and draws them (docs/robots.md
 //! "Meshes"), which looks different from the skeleton it falls back to (`?meshes=off`) in
-//! the robot's screen box; an operator teaches it a guide by dragging its tool and follows
-//! it. Screenshots: `target/browser-panda-{meshes,taught,skeleton}.png`.
+//! the robot's screen box; an operator teaches it a guide by dragging its tool, follows it
+//! and edits a key point with the gizmo. The same on a UR10 (6 joints, bigger than the
+//! built-in UR5e). Screenshots: `target/browser-{panda,ur10}-{meshes,taught,edited}.png`,
+//! `target/browser-panda-skeleton.png`.
 
 use serde_json::{Value, json};
 use std::path::PathBuf;
@@ -29,8 +31,12 @@ async fn status(page: &Page) -> anyhow::Result<Value> {
     page.eval("window.vguideStatus || null").await
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
+/// A test server with the viewer bundle and one example-robot-data robot, `NAME=PATH`
+/// (`path_in_package` inside the unpacked package), on a fresh database.
+async fn robot_server(
+    name: &str,
+    path_in_package: &str,
+) -> anyhow::Result<(TestServer, tempfile::TempDir)> {
     let dist = workspace().join("web/dist");
     assert!(
         dist.join("index.html").is_file(),
@@ -39,13 +45,130 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
     let dir = tempfile::tempdir()?;
     let mut cfg = vguide_server::config::Config::for_tests(dir.path().join("b.db"));
     cfg.web_dir = dist;
-    let urdf = robot_data_dir().join("robots/panda_description/urdf/panda.urdf");
+    let urdf = robot_data_dir().join(path_in_package);
     cfg.robots = vec![
-        format!("panda={}", urdf.display())
+        format!("{name}={}", urdf.display())
             .parse()
             .map_err(anyhow::Error::msg)?,
     ];
-    let srv = TestServer::spawn_with(cfg).await?;
+    Ok((TestServer::spawn_with(cfg).await?, dir))
+}
+
+/// What an operator does with a new robot in the viewer, with real input events: drags its
+/// tool three times, recording a key point with space at the end of each drag; finishes;
+/// follows the new guide; then drags key point 1's gizmo, which makes version 2 with that
+/// key point moved. Screenshots `target/browser-NAME-{taught,edited}.png`.
+async fn teach_edit_and_follow(
+    srv: &TestServer,
+    s: &vguide_tests::SessionHandle,
+    page: &Page,
+    name: &str,
+) -> anyhow::Result<()> {
+    // Teach the arm in the browser: drag the tool three times, recording a key point with
+    // space at the end of each drag, finish, and follow the new guide.
+    let p0 = vguide_tests::arr::<3>(&s.state().await?["tool"]["position"]);
+    for _ in 0..3 {
+        let tool = vguide_tests::arr::<2>(&status(page).await?["tool_px"]);
+        let (x0, y0) = (tool[0], tool[1]);
+        page.mouse("mouseMoved", x0, y0, false).await?;
+        tokio::time::sleep(Duration::from_millis(200)).await;
+        page.mouse("mousePressed", x0, y0, true).await?;
+        for k in 1..=20 {
+            let u = k as f64 / 20.0;
+            page.mouse("mouseMoved", x0 + 50.0 * u, y0 + 10.0 * u, true)
+                .await?;
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        tokio::time::sleep(Duration::from_millis(1200)).await;
+        let n = status(page).await?["recorded"].as_f64().unwrap_or(0.0);
+        page.key(" ", "Space", 32, 0).await?;
+        page.wait_for(
+            &format!("vguideStatus.recorded > {n}"),
+            Duration::from_secs(20),
+        )
+        .await?;
+        page.mouse("mouseReleased", x0 + 50.0, y0 + 10.0, false)
+            .await?;
+        page.wait_for("vguideStatus.drag === 'none'", Duration::from_secs(20))
+            .await?;
+    }
+    let p1 = vguide_tests::arr::<3>(&s.state().await?["tool"]["position"]);
+    let moved =
+        ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2) + (p1[2] - p0[2]).powi(2)).sqrt();
+    assert!(moved > 0.03, "dragging moved the arm's tool by {moved} m");
+    page.click_control("finish").await?;
+    page.wait_for("vguideStatus.guide_version === 1", Duration::from_secs(30))
+        .await?;
+    let st = s.state().await?;
+    assert_eq!(st["robot"], name);
+    let gid = st["guide"]["id"].as_i64().expect("a guide attached");
+    let g = srv.api().get(&format!("/api/v1/guides/{gid}")).await?;
+    let kps = g.json["key_points"].as_array().map_or(0, Vec::len);
+    eprintln!(
+        "BROWSER {name} taught: guide {gid} v1 with {kps} key points, tool moved {moved:.3} m"
+    );
+    assert!(kps >= 3, "{}", g.json);
+    page.click_control("mode:guided").await?;
+    tokio::time::timeout(Duration::from_secs(20), async {
+        while s.state().await?["mode"] != "guided" {
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        }
+        anyhow::Ok(())
+    })
+    .await??;
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    std::fs::write(
+        workspace().join(format!("target/browser-{name}-taught.png")),
+        page.screenshot().await?,
+    )?;
+
+    // Edit key point 1 with its gizmo (a drag of its centre, in the view plane).
+    let kp = page.select_key_point(1).await?;
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    page.drag(
+        (kp[0], kp[1]),
+        (kp[0] + 60.0, kp[1] - 40.0),
+        20,
+        Duration::from_millis(30),
+    )
+    .await?;
+    page.wait_for("vguideStatus.guide_version === 2", Duration::from_secs(20))
+        .await?;
+    let v2 = srv.api().get(&format!("/api/v1/guides/{gid}")).await?.json;
+    assert_eq!(
+        v2["change"],
+        json!({ "kind": "key_point_moved", "index": 1 }),
+        "{name}"
+    );
+    let before = vguide_tests::arr::<3>(&g.json["key_points"][1]["position"]);
+    let after = vguide_tests::arr::<3>(&v2["key_points"][1]["position"]);
+    let edit = (0..3)
+        .map(|k| (after[k] - before[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    eprintln!("BROWSER {name}: the gizmo drag moved key point 1 by {edit:.3} m");
+    assert!(
+        edit > 0.01,
+        "{name}: the gizmo moved key point 1 by {edit} m"
+    );
+    // The session follows the new version.
+    tokio::time::timeout(Duration::from_secs(10), async {
+        while s.state().await?["guide"]["version"] != 2 {
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        anyhow::Ok(())
+    })
+    .await??;
+    std::fs::write(
+        workspace().join(format!("target/browser-{name}-edited.png")),
+        page.screenshot().await?,
+    )?;
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
+    let (srv, _dir) = robot_server("panda", "robots/panda_description/urdf/panda.urdf").await?;
     let s = srv
         .api()
         .create_session(&json!({ "clock": "realtime", "robot": "panda" }))
@@ -63,7 +186,7 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
     )
     .await?;
     tokio::time::sleep(Duration::from_secs(1)).await;
-    let st = status(&page).await?;
+    let st = status(page).await?;
     assert_eq!(st["robot_mesh_triangles"], Value::Null);
     eprintln!(
         "BROWSER panda as skeleton: {} triangles drawn, frame cost {:.1} ms",
@@ -85,7 +208,7 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
     }
     st?;
     tokio::time::sleep(Duration::from_secs(1)).await;
-    let st = status(&page).await?;
+    let st = status(page).await?;
     eprintln!(
         "BROWSER panda: {} mesh triangles, {} triangles drawn, frame cost {:.1} ms",
         st["robot_mesh_triangles"],
@@ -103,63 +226,7 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
         "base, 7 links and the tool on screen: {robot_px:?}"
     );
 
-    // Teach the Panda in the browser: drag the tool three times, recording a key point with
-    // space at the end of each drag, finish, and follow the new guide.
-    let p0 = vguide_tests::arr::<3>(&s.state().await?["tool"]["position"]);
-    for _ in 0..3 {
-        let tool = vguide_tests::arr::<2>(&status(&page).await?["tool_px"]);
-        let (x0, y0) = (tool[0], tool[1]);
-        page.mouse("mouseMoved", x0, y0, false).await?;
-        tokio::time::sleep(Duration::from_millis(200)).await;
-        page.mouse("mousePressed", x0, y0, true).await?;
-        for k in 1..=20 {
-            let u = k as f64 / 20.0;
-            page.mouse("mouseMoved", x0 + 50.0 * u, y0 + 10.0 * u, true)
-                .await?;
-            tokio::time::sleep(Duration::from_millis(50)).await;
-        }
-        tokio::time::sleep(Duration::from_millis(1200)).await;
-        let n = status(&page).await?["recorded"].as_f64().unwrap_or(0.0);
-        page.key(" ", "Space", 32, 0).await?;
-        page.wait_for(
-            &format!("vguideStatus.recorded > {n}"),
-            Duration::from_secs(20),
-        )
-        .await?;
-        page.mouse("mouseReleased", x0 + 50.0, y0 + 10.0, false)
-            .await?;
-        page.wait_for("vguideStatus.drag === 'none'", Duration::from_secs(20))
-            .await?;
-    }
-    let p1 = vguide_tests::arr::<3>(&s.state().await?["tool"]["position"]);
-    let moved =
-        ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2) + (p1[2] - p0[2]).powi(2)).sqrt();
-    assert!(moved > 0.03, "dragging moved the Panda's tool by {moved} m");
-    page.click_control("finish").await?;
-    page.wait_for("vguideStatus.guide_version === 1", Duration::from_secs(30))
-        .await?;
-    let st = s.state().await?;
-    assert_eq!(st["robot"], "panda");
-    let gid = st["guide"]["id"].as_i64().expect("a guide attached");
-    let g = srv.api().get(&format!("/api/v1/guides/{gid}")).await?;
-    let kps = g.json["key_points"].as_array().map_or(0, Vec::len);
-    eprintln!(
-        "BROWSER panda taught: guide {gid} v1 with {kps} key points, tool moved {moved:.3} m"
-    );
-    assert!(kps >= 3, "{}", g.json);
-    page.click_control("mode:guided").await?;
-    tokio::time::timeout(Duration::from_secs(20), async {
-        while s.state().await?["mode"] != "guided" {
-            tokio::time::sleep(Duration::from_millis(200)).await;
-        }
-        anyhow::Ok(())
-    })
-    .await??;
-    tokio::time::sleep(Duration::from_secs(2)).await;
-    std::fs::write(
-        workspace().join("target/browser-panda-taught.png"),
-        page.screenshot().await?,
-    )?;
+    teach_edit_and_follow(&srv, &s, &page, "panda").await?;
     page.close().await?;
 
     let target = workspace().join("target");
@@ -224,6 +291,67 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
         differ as f64 > 0.03 * total as f64,
         "the meshes look like the skeleton"
     );
+    srv.stop().await?;
+    Ok(())
+}
+
+/// A UR10 (example-robot-data, 6 joints, larger than the built-in UR5e) in the viewer: its
+/// meshes load, the camera shows the whole arm, and the operator teaches, follows and edits
+/// a guide on it as on the Panda.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_ur10_is_taught_and_edited_in_the_browser() -> anyhow::Result<()> {
+    let (srv, _dir) = robot_server("ur10", "robots/ur_description/urdf/ur10_robot.urdf").await?;
+    let s = srv
+        .api()
+        .create_session(&json!({ "clock": "realtime", "robot": "ur10" }))
+        .await?;
+    assert_eq!(s.state().await?["q"].as_array().map(Vec::len), Some(6));
+    let browser = Browser::launch().await?;
+    let page = browser
+        .page(
+            &format!("{}/?session={}&token={}", srv.base, s.id, s.token),
+            1280,
+            800,
+        )
+        .await?;
+    let st = page
+        .wait_for(
+            "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 10 \
+             && vguideStatus.robot_mesh_triangles > 1000",
+            Duration::from_secs(90),
+        )
+        .await;
+    if st.is_err() {
+        eprintln!("console: {}", page.console());
+    }
+    st?;
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let st = status(&page).await?;
+    let robot_px: Vec<[f64; 2]> = st["robot_px"]
+        .as_array()
+        .map(|a| a.iter().map(vguide_tests::arr::<2>).collect())
+        .unwrap_or_default();
+    eprintln!(
+        "BROWSER ur10: {} mesh triangles, robot at {robot_px:.0?} px",
+        st["robot_mesh_triangles"]
+    );
+    assert_eq!(
+        robot_px.len(),
+        8,
+        "base, 6 links and the tool: {robot_px:?}"
+    );
+    assert!(
+        robot_px
+            .iter()
+            .all(|p| (0.0..1280.0).contains(&p[0]) && (0.0..800.0).contains(&p[1])),
+        "the whole UR10 is on screen: {robot_px:?}"
+    );
+    std::fs::write(
+        workspace().join("target/browser-ur10-meshes.png"),
+        page.screenshot().await?,
+    )?;
+    teach_edit_and_follow(&srv, &s, &page, "ur10").await?;
+    page.close().await?;
     srv.stop().await?;
     Ok(())
 }

@@ -4,6 +4,7 @@
 //! - `cargo xtask build-web`: the WASM viewer into `web/dist/`;
 //! - `cargo xtask robot-data`: fetch the example-robot-data arms and print their package root.
 
+mod mujoco;
 mod robot_data;
 mod run;
 mod web;
@@ -30,7 +31,8 @@ fn main() -> Result<()> {
                  127.0.0.1:8080 (VGUIDE_BIND), create the contour demo and print its URL;\n              \
                  extra arguments go to vguide-server\n  \
                  test        install what is missing (wasm32 target, Debian's chromium and\n              \
-                 postgresql, the example-robot-data wheel), then fmt,\n              \
+                 postgresql, the example-robot-data wheel, MuJoCo in\n              \
+                 target/venv-mujoco for the bridge tests), then fmt,\n              \
                  clippy, wasm32 check, dependency-boundary check, docs, the viewer\n              \
                  bundle and all tests (browser tests included; the API, teaching,\n              \
                  storage and durability suites on SQLite and on a throwaway Postgres);\n              \
@@ -197,6 +199,8 @@ fn test(args: &[String]) -> Result<()> {
     ensure_postgresql()?;
     // The Panda and UR10 tests load their URDFs and meshes from here (docs/robots.md).
     let robot_data = robot_data::ensure_robot_data()?;
+    // MuJoCo as the external robot of the bridge tests (tests/bridge/mujoco_plant.py).
+    let mujoco_python = mujoco::ensure_mujoco_python()?;
     run(cargo().args(["fmt", "--all", "--", "--check"]))?;
     run(cargo().args([
         "clippy",
@@ -225,6 +229,16 @@ fn test(args: &[String]) -> Result<()> {
         "warnings",
     ]))?;
     check_dependency_boundaries()?;
+    // The Python bridge client's own tests (standard library only).
+    run(Command::new("python3").current_dir(root()).args([
+        "-m",
+        "unittest",
+        "discover",
+        "-s",
+        "tests/bridge",
+        "-p",
+        "test_*.py",
+    ]))?;
     run(cargo()
         .args(["doc", "--workspace", "--no-deps"])
         .env("RUSTDOCFLAGS", "-D warnings"))?;
@@ -235,7 +249,9 @@ fn test(args: &[String]) -> Result<()> {
     if full {
         test.args(["--", "--include-ignored"]);
     }
-    run(test.env("VGUIDE_ROBOT_DATA", &robot_data))?;
+    run(test
+        .env("VGUIDE_ROBOT_DATA", &robot_data)
+        .env("VGUIDE_MUJOCO_PYTHON", &mujoco_python))?;
     eprintln!("xtask> all checks passed");
     Ok(())
 }

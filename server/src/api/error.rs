@@ -165,6 +165,12 @@ impl From<SessionError> for ApiError {
                 ApiError::new(StatusCode::SERVICE_UNAVAILABLE, "runtime_full", message)
             }
             SessionError::StepFailed(_) => ApiError::internal(message),
+            SessionError::ExternalPlant { .. } => ApiError::conflict("external_plant", message),
+            SessionError::BridgeUnavailable(_) => ApiError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "bridge_unavailable",
+                message,
+            ),
         }
     }
 }

@@ -64,7 +64,8 @@ impl AppInner {
         let workers = config.rt_workers.unwrap_or(cores);
         let sessions = Arc::new(
             SessionManager::new(config.max_sessions, workers)?
-                .with_idle_limit(config.session_idle_s),
+                .with_idle_limit(config.session_idle_s)
+                .with_bridge_ip(config.bridge_bind),
         );
         let guides = Arc::new(Guides::new(
             storage.clone(),

@@ -8,7 +8,9 @@ use super::error::{ApiError, ErrorBody};
 use super::extract::{ApiJson, ApiPath, Operator, OptionalJson};
 use crate::control::OperatorAction;
 use crate::rt::Command;
-use crate::session::{Identity, NewSession, check_configuration, operator_action};
+use crate::session::{
+    ExternalSpec, Identity, NewSession, SessionError, check_configuration, operator_action,
+};
 use axum::Json;
 use axum::Router;
 use axum::extract::State;
@@ -16,8 +18,8 @@ use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post, put};
 use vguide_shared::protocol::{
-    AttachGuide, CreateSession, Gains, ModeRequest, OperatorInput, ResetRequest, SessionCreated,
-    SessionInfo, SessionState, StepRequest,
+    AttachGuide, BridgeEndpoint, CreateSession, Gains, ModeRequest, OperatorInput, PlantKind,
+    ResetRequest, SessionCreated, SessionInfo, SessionState, StepRequest,
 };
 
 pub fn routes() -> Router<AppState> {
@@ -80,6 +82,7 @@ pub async fn create_session(
         Some(id) => Some(state.guides.load_named("guide_id", id, req.version).await?),
         None => None,
     };
+    let external = external_spec(&req)?;
     let (identity, operator_token) = Identity::fresh();
     let s = state.sessions.create(NewSession {
         clock: req.clock.unwrap_or_default(),
@@ -90,6 +93,7 @@ pub async fn create_session(
         initial_q: None,
         guide_writer,
         robot,
+        external: external.as_ref().map(|(x, _)| *x),
     })?;
     if let Some(g) = guide {
         let mut teach = s.teach.lock().await;
@@ -111,10 +115,59 @@ pub async fn create_session(
         id: s.id.clone(),
         operator_token,
         state: s.state(&s.snapshot()),
+        bridge: s
+            .bridge
+            .as_ref()
+            .zip(external)
+            .map(|(b, (_, token))| BridgeEndpoint {
+                endpoint: b.url(),
+                token,
+                command: b.command,
+                timeout_ms: b.timeout_ms,
+            }),
     };
     let loc = format!("/api/v1/sessions/{}", s.id);
     tracing::info!(session = %s.id, clock = ?s.clock, "session created");
     Ok((StatusCode::CREATED, [(header::LOCATION, loc)], Json(body)).into_response())
+}
+
+/// The external plant a creation asks for, with the bridge token's hex form (`None`: the
+/// Rapier arm). `command` and `bridge_timeout_ms` belong to external plants only.
+fn external_spec(req: &CreateSession) -> Result<Option<(ExternalSpec, String)>, ApiError> {
+    if req.plant != Some(PlantKind::External) {
+        for (set, field) in [
+            (req.command.is_some(), "command"),
+            (req.bridge_timeout_ms.is_some(), "bridge_timeout_ms"),
+        ] {
+            if set {
+                return Err(ApiError::field(
+                    field,
+                    format!("`{field}` is for `plant: external` sessions"),
+                ));
+            }
+        }
+        return Ok(None);
+    }
+    let timeout_ms = req
+        .bridge_timeout_ms
+        .unwrap_or(crate::bridge::DEFAULT_TIMEOUT_MS);
+    if !(1..=crate::bridge::MAX_TIMEOUT_MS).contains(&timeout_ms) {
+        return Err(ApiError::field(
+            "bridge_timeout_ms",
+            format!("must be within 1 ‥ {} ms", crate::bridge::MAX_TIMEOUT_MS),
+        ));
+    }
+    let hex = crate::auth::random_hex(vguide_shared::bridge::TOKEN_BYTES);
+    let token = vguide_shared::bridge::parse_token(&hex)
+        .ok_or_else(|| ApiError::internal("bridge token"))?;
+    Ok(Some((
+        ExternalSpec {
+            command: req.command.unwrap_or_default(),
+            timeout_ms,
+            token,
+        },
+        hex,
+    )))
 }
 
 /// List sessions.
@@ -261,6 +314,12 @@ pub async fn reset(
     Operator(s): Operator,
     OptionalJson(req): OptionalJson<ResetRequest>,
 ) -> Result<Json<SessionState>, ApiError> {
+    if s.bridge.is_some() {
+        return Err(SessionError::ExternalPlant {
+            action: "putting the arm in a configuration",
+        }
+        .into());
+    }
     let q = match &req.q {
         Some(q) => check_configuration(&s.robot.model, q)?,
         None => s.start_q,

@@ -160,6 +160,9 @@ impl RobotEntry {
                     upper_rad: finite(j.upper_rad),
                     velocity_rad_per_s: finite(j.velocity_rad_per_s),
                     effort_n_m: finite(j.effort_n_m),
+                    armature_kg_m2: j.armature_kg_m2,
+                    damping_n_m_s_per_rad: j.damping_n_m_s_per_rad,
+                    friction_n_m: j.friction_n_m,
                 })
                 .collect(),
             home_q: self.home_q[..m.dof()].to_vec(),

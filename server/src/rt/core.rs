@@ -4,6 +4,10 @@ use super::command::{Command, Snapshot};
 use super::histogram::SessionTiming;
 use super::shared::{SessionShared, TICK_BUCKETS_US};
 use super::{COMMAND_QUEUE, DT_S, FAULTS_KEPT, PERIOD_NS};
+
+/// A measured tool force above this holds the arm (friction handling as for a held hand), N.
+const HELD_FORCE_N: f64 = 2.0;
+use super::plant::{ExternalPlant, Plant};
 use crate::control::{GuideController, HandModel, JointState, OperatorAction, joint_torques};
 use crate::robot::{GRAVITY_M_PER_S2, JointArray, Kinematics, MAX_DOF, RobotModel};
 use crate::sim::Sim;
@@ -27,11 +31,11 @@ struct TickOutput {
     twist: Vector6<f64>,
 }
 
-/// A session's real-time core: the simulated arm, its controller and operator.
+/// A session's real-time core: the arm (simulated or external), its controller and operator.
 pub struct SessionCore {
     pub(super) shared: Arc<SessionShared>,
     model: Arc<RobotModel>,
-    sim: Sim,
+    plant: Plant,
     ctrl: GuideController,
     operator: OperatorAction,
     hand: HandModel,
@@ -49,7 +53,7 @@ pub struct SessionCore {
 }
 
 impl SessionCore {
-    /// A session at rest in configuration `q0`.
+    /// A session of the simulated arm at rest in configuration `q0`.
     pub fn new(
         model: Arc<RobotModel>,
         gains: Gains,
@@ -58,12 +62,35 @@ impl SessionCore {
     ) -> Self {
         let mut sim = Sim::new(&model, DT_S, GRAVITY_M_PER_S2);
         sim.set_state(&q0, &[0.0; MAX_DOF]);
+        Self::with_plant(model, gains, q0, shared, Plant::Rapier(Box::new(sim)))
+    }
+
+    /// A session of an external plant (docs/bridge.md), assumed at rest in `q0` until the
+    /// bridge delivers its first state.
+    pub fn new_external(
+        model: Arc<RobotModel>,
+        gains: Gains,
+        q0: JointArray,
+        shared: Arc<SessionShared>,
+        command: vguide_shared::protocol::BridgeCommandKind,
+    ) -> Self {
+        let plant = Plant::External(ExternalPlant::new(command, q0));
+        Self::with_plant(model, gains, q0, shared, plant)
+    }
+
+    fn with_plant(
+        model: Arc<RobotModel>,
+        gains: Gains,
+        q0: JointArray,
+        shared: Arc<SessionShared>,
+        plant: Plant,
+    ) -> Self {
         let mut kin = Kinematics::default();
         model.forward(&q0, &GRAVITY_M_PER_S2, &mut kin);
         let mut core = Self {
             shared,
             model,
-            sim,
+            plant,
             ctrl: GuideController::new(gains),
             operator: OperatorAction::Released,
             hand: HandModel::default(),
@@ -79,6 +106,11 @@ impl SessionCore {
         };
         core.publish(&TickOutput::default());
         core
+    }
+
+    /// Joints of the session's robot.
+    pub fn dof(&self) -> usize {
+        self.model.dof()
     }
 
     pub fn shared(&self) -> &Arc<SessionShared> {
@@ -133,7 +165,7 @@ impl SessionCore {
             }
             Command::SetConfiguration(q) => {
                 if q.iter().all(|v| v.is_finite()) {
-                    self.sim.set_state(&q, &[0.0; MAX_DOF]);
+                    self.plant.set_state(&q, &[0.0; MAX_DOF]);
                     self.model.forward(&q, &GRAVITY_M_PER_S2, &mut self.kin);
                     self.last_finite = (q, [0.0; MAX_DOF]);
                     self.q_rest = q;
@@ -175,28 +207,40 @@ impl SessionCore {
     /// A non-finite state or output falls back to the last finite state / gravity
     /// compensation and records a fault.
     fn control(&mut self) -> TickOutput {
-        let mut q = self.sim.q();
-        let mut dq = self.sim.dq();
+        let mut q = self.plant.q();
+        let mut dq = self.plant.dq();
         if !(q.iter().chain(dq.iter()).all(|v| v.is_finite())) {
             self.fault(FaultKind::NonFiniteState);
             (q, dq) = (self.last_finite.0, [0.0; MAX_DOF]);
-            self.sim.set_state(&q, &dq);
+            self.plant.set_state(&q, &dq);
         }
         self.last_finite = (q, dq);
         self.model.forward(&q, &GRAVITY_M_PER_S2, &mut self.kin);
         let twist = self.kin.jacobian * crate::robot::JointVector::from(dq);
         let tool = self.kin.world_from_tcp;
         let hand_wrench = self.operator.wrench(&self.hand, &tool, &twist);
-        let (guide_wrench, beta, approaching, vm) = match self.ctrl.update(&tool, &twist, DT_S) {
+        let (mut guide_wrench, beta, approaching, vm) = match self.ctrl.update(&tool, &twist, DT_S)
+        {
             Ok(out) => (out.wrench, out.beta, out.approaching, out.vm),
             Err(_) => {
                 self.fault(FaultKind::NonFiniteOutput);
                 (Vector6::zeros(), 0.0, false, None)
             }
         };
+        // docs/bridge.md "Hold": no state for the bridge timeout → no guide force.
+        let ext = self.plant.external();
+        if ext.is_some_and(|e| e.hold) {
+            guide_wrench = Vector6::zeros();
+        }
+        // What acts on the tool besides the guide: the virtual hand, or what a real robot's
+        // force/torque sensor measures (docs/bridge.md "The operator's push").
+        let measured = ext.and_then(|e| e.measured_wrench);
+        let push = measured.unwrap_or(hand_wrench);
         // docs/architecture.md §4 "Joint friction": a held arm is led without friction, a
         // released one is stopped by it.
-        let held = (self.operator != OperatorAction::Released).then_some(&hand_wrench);
+        let held = (self.operator != OperatorAction::Released
+            || measured.is_some_and(|w| w.fixed_rows::<3>(0).norm() > HELD_FORCE_N))
+        .then_some(&push);
         let mut tau = joint_torques(
             &self.model,
             &self.kin,
@@ -225,7 +269,28 @@ impl SessionCore {
         } else {
             (Vector3::zeros(), Vector3::zeros())
         };
-        self.sim.step(&tau, f, tool.translation.vector, t);
+        match &mut self.plant {
+            Plant::Rapier(sim) => sim.step(&tau, f, tool.translation.vector, t),
+            Plant::External(e) => {
+                if e.hold {
+                    // Gravity only (docs/bridge.md "Hold").
+                    tau = self.kin.gravity_torque.into();
+                }
+                e.out = super::plant::ExternalCommand {
+                    seq_echo: e.seq,
+                    tau,
+                    guide_wrench,
+                    hand_wrench: if hand_ok {
+                        hand_wrench
+                    } else {
+                        Vector6::zeros()
+                    },
+                    tool_point_m: tool.translation.vector,
+                    guided: vm.is_some() && !e.hold,
+                    hold: e.hold,
+                };
+            }
+        }
         self.tick += 1;
         if self.sample_period_ticks > 0 && self.tick.is_multiple_of(self.sample_period_ticks as u64)
         {
@@ -239,7 +304,7 @@ impl SessionCore {
             beta,
             approaching,
             vm,
-            operator_wrench: hand_wrench,
+            operator_wrench: push,
             twist,
         }
     }
@@ -308,8 +373,63 @@ impl SessionCore {
         self.last.stats.missed_deadlines = self.timing.missed_deadlines;
     }
 
-    /// Simulation state (q, q̇) for tests.
+    /// Plant state (q, q̇) for tests.
     pub fn state(&self) -> (JointArray, JointArray) {
-        (self.sim.q(), self.sim.dq())
+        (self.plant.q(), self.plant.dq())
+    }
+
+    /// The external plant, if this session has one (the bridge reads its command).
+    pub fn external(&self) -> Option<&ExternalPlant> {
+        self.plant.external()
+    }
+
+    /// Delivers an external plant's state (validated finite by the bridge's decoder): used
+    /// by the next tick. Clears a hold.
+    pub fn deliver_state(
+        &mut self,
+        seq: u64,
+        q: &[f64],
+        dq: &[f64],
+        measured_wrench: Option<[f64; 6]>,
+    ) {
+        let n = self.model.dof();
+        if let Some(e) = self.plant.external_mut() {
+            e.q[..n].copy_from_slice(&q[..n]);
+            e.dq[..n].copy_from_slice(&dq[..n]);
+            e.measured_wrench = measured_wrench.map(Vector6::from);
+            e.seq = seq;
+            if e.hold {
+                e.hold = false;
+                self.fault(FaultKind::BridgeResumed);
+            }
+        }
+    }
+
+    /// Puts an external plant on hold (no state for the bridge timeout), recording a
+    /// `bridge_timeout` fault; its command becomes gravity only, no guide force, until a
+    /// state arrives ([`Self::deliver_state`]).
+    pub fn hold_external(&mut self) {
+        let gravity: JointArray = self.kin.gravity_torque.into();
+        let tool_point_m = self.kin.world_from_tcp.translation.vector;
+        let Some(e) = self.plant.external_mut() else {
+            return;
+        };
+        if !e.hold {
+            e.hold = true;
+            e.out = super::plant::ExternalCommand {
+                seq_echo: e.seq,
+                tau: gravity,
+                tool_point_m,
+                hold: true,
+                ..Default::default()
+            };
+            self.fault(FaultKind::BridgeTimeout);
+            // No tick runs without a state (lockstep): show the fault now.
+            self.last.faults = self.faults;
+            self.last.fault_count = self.fault_count;
+            if let Ok(mut s) = self.shared.snapshot.try_lock() {
+                *s = self.last;
+            }
+        }
     }
 }

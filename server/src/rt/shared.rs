@@ -94,6 +94,16 @@ impl SessionShared {
         self.stop.store(true, Ordering::Release);
     }
 
+    /// Whether a stop was requested (loops that own a core check it between ticks).
+    pub fn stop_requested(&self) -> bool {
+        self.stop.load(Ordering::Acquire)
+    }
+
+    /// Marks the core as let go of (by the loop that owned it).
+    pub fn mark_stopped(&self) {
+        self.stopped.store(true, Ordering::Release);
+    }
+
     /// True once the worker has let go of the session.
     pub fn is_stopped(&self) -> bool {
         self.stopped.load(Ordering::Acquire)

@@ -11,8 +11,16 @@ pub enum SessionError {
     #[error("the session's command queue is full; retry")]
     QueueFull,
     /// `step` on a session that runs in real time.
-    #[error("only sessions with `clock: manual` can be stepped; this one runs in real time")]
+    #[error("only sessions with `clock: manual` can be stepped; this one runs on its own clock")]
     NotManual,
+    /// An operation only vguide's simulated arm allows (a reset) on an external robot.
+    #[error(
+        "the arm of this session is an external robot (`plant: external`): {action} is up to its driver"
+    )]
+    ExternalPlant { action: &'static str },
+    /// The external plant's bridge socket could not be opened.
+    #[error("the bridge socket could not be opened: {0}")]
+    BridgeUnavailable(String),
     /// An input value is out of range; `field` names it.
     #[error("{field}: {reason}")]
     InvalidInput { field: String, reason: String },

@@ -2,6 +2,7 @@
 //! own), lookup, removal.
 
 use super::{Identity, Session, SessionError, Teach, Views};
+use crate::bridge::{Bridge, BridgeClock, BridgeConfig};
 use crate::robot::JointArray;
 use crate::robot::catalogue::RobotEntry;
 use crate::rt::{Command, ManualClock, Runtime, SessionCore, SessionShared, Worker};
@@ -10,7 +11,7 @@ use std::collections::HashMap;
 use std::sync::atomic::AtomicU64;
 use std::sync::{Arc, Mutex, RwLock};
 use tokio::sync::broadcast;
-use vguide_shared::protocol::{ClockKind, Gains, Mode};
+use vguide_shared::protocol::{BridgeCommandKind, ClockKind, Gains, Mode};
 
 /// All sessions of the server.
 pub struct SessionManager {
@@ -20,6 +21,17 @@ pub struct SessionManager {
     /// Sessions without an operator command and without a viewer for this long end
     /// (`--session-idle-s`; `None`: never).
     idle_limit_ms: Option<u64>,
+    /// Where external plants' bridge sockets listen (`--bridge-bind`).
+    bridge_ip: std::net::IpAddr,
+}
+
+/// An external plant behind the bridge (docs/bridge.md).
+#[derive(Clone, Copy, Debug)]
+pub struct ExternalSpec {
+    pub command: BridgeCommandKind,
+    pub timeout_ms: u32,
+    /// The bridge token (the caller hands its hex form to the client once).
+    pub token: [u8; vguide_shared::bridge::TOKEN_BYTES],
 }
 
 /// How to create a session.
@@ -38,6 +50,8 @@ pub struct NewSession {
     /// Whether finishing a recording may write guides (docs/architecture.md §11: created with
     /// the API token, or the server has none).
     pub guide_writer: bool,
+    /// `Some`: the arm is an external plant behind the bridge, not vguide's Rapier arm.
+    pub external: Option<ExternalSpec>,
 }
 
 impl SessionManager {
@@ -48,7 +62,14 @@ impl SessionManager {
             max_sessions,
             runtime: Runtime::start(workers, max_sessions)?,
             idle_limit_ms: None,
+            bridge_ip: std::net::Ipv4Addr::LOCALHOST.into(),
         })
+    }
+
+    /// Where external plants' bridge sockets listen.
+    pub fn with_bridge_ip(mut self, ip: std::net::IpAddr) -> Self {
+        self.bridge_ip = ip;
+        self
     }
 
     /// Ends sessions idle for `limit_s` seconds ([`Self::idle_sessions`]); 0 turns it off.
@@ -143,29 +164,17 @@ impl SessionManager {
             .scenario
             .as_ref()
             .map_or(new.robot.home_q, |s| s.start_q);
+        let q0 = new.initial_q.unwrap_or(start_q);
         let shared = SessionShared::new();
-        let core = Box::new(SessionCore::new(
-            new.robot.model.clone(),
-            new.gains,
-            new.initial_q.unwrap_or(start_q),
-            shared.clone(),
-        ));
+        let model = new.robot.model.clone();
+        let core = Box::new(match &new.external {
+            None => SessionCore::new(model, new.gains, q0, shared.clone()),
+            Some(x) => SessionCore::new_external(model, new.gains, q0, shared.clone(), x.command),
+        });
         shared
             .send(Command::SetMode(new.mode))
             .map_err(|_| SessionError::QueueFull)?;
-        let manual = match new.clock {
-            ClockKind::Manual => {
-                let mut w = Worker::new(ManualClock::default(), 1);
-                w.push(core);
-                Some(Arc::new(Mutex::new(w)))
-            }
-            ClockKind::Realtime => {
-                self.runtime
-                    .add(core)
-                    .map_err(|_| SessionError::RuntimeFull)?;
-                None
-            }
-        };
+        let (manual, bridge) = self.place(core, new.clock, new.external)?;
         let (events, _) = broadcast::channel(256);
         let session = Arc::new(Session {
             id: new.identity.id,
@@ -186,9 +195,62 @@ impl SessionManager {
             last_active_unix_ms: std::sync::atomic::AtomicU64::new(super::unix_ms()),
             start_q,
             robot: new.robot,
+            bridge,
         });
         map.insert(session.id.clone(), session.clone());
         Ok(session)
+    }
+
+    /// Where a new core runs: a manual worker of its own, a real-time worker, or (external
+    /// plants) a bridge thread of its own.
+    #[allow(clippy::type_complexity)]
+    fn place(
+        &self,
+        core: Box<SessionCore>,
+        clock: ClockKind,
+        external: Option<ExternalSpec>,
+    ) -> Result<(Option<Arc<Mutex<Worker<ManualClock>>>>, Option<Bridge>), SessionError> {
+        let bridge_clock = match (clock, external.is_some()) {
+            (ClockKind::Manual, false) => {
+                let mut w = Worker::new(ManualClock::default(), 1);
+                w.push(core);
+                return Ok((Some(Arc::new(Mutex::new(w))), None));
+            }
+            (ClockKind::Realtime, false) => {
+                self.runtime
+                    .add(core)
+                    .map_err(|_| SessionError::RuntimeFull)?;
+                return Ok((None, None));
+            }
+            (ClockKind::Lockstep, false) => {
+                return Err(SessionError::invalid(
+                    "clock",
+                    "`lockstep` ticks on the states of an external plant: it needs \
+                     `plant: external`",
+                ));
+            }
+            (ClockKind::Manual, true) => {
+                return Err(SessionError::invalid(
+                    "clock",
+                    "an external plant runs on `realtime` or `lockstep`, not `manual`",
+                ));
+            }
+            (ClockKind::Realtime, true) => BridgeClock::Realtime,
+            (ClockKind::Lockstep, true) => BridgeClock::Lockstep,
+        };
+        let x = external.expect("matched above");
+        let bridge = Bridge::spawn(
+            core,
+            BridgeConfig {
+                bind_ip: self.bridge_ip,
+                clock: bridge_clock,
+                command: x.command,
+                timeout_ms: x.timeout_ms,
+                token: x.token,
+            },
+        )
+        .map_err(|e| SessionError::BridgeUnavailable(e.to_string()))?;
+        Ok((None, Some(bridge)))
     }
 
     /// Removes a session and stops its real-time core.

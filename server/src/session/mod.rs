@@ -9,7 +9,7 @@ mod persist;
 mod recording;
 
 pub use error::SessionError;
-pub use manager::{NewSession, SessionManager};
+pub use manager::{ExternalSpec, NewSession, SessionManager};
 pub use operator::{
     MAX_HAND_POSITION_M, MAX_OPERATOR_WRENCH, check_configuration, operator_action,
 };
@@ -27,8 +27,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use tokio::sync::broadcast;
 use vguide_shared::protocol::{
-    ClockKind, Gains, GuideMetrics, GuideRef, GuideVersion, Mode, OperatorState, RecordingState,
-    ServerMessage, SessionState, VmState,
+    ClockKind, Gains, GuideMetrics, GuideRef, GuideVersion, Mode, OperatorState, PlantKind,
+    RecordingState, ServerMessage, SessionState, VmState,
 };
 use vguide_shared::{KeyPoint, quat};
 
@@ -106,6 +106,8 @@ pub struct Session {
     pub start_q: JointArray,
     /// The session's robot.
     pub robot: Arc<RobotEntry>,
+    /// The bridge of an external plant (none: vguide's Rapier arm).
+    pub bridge: Option<crate::bridge::Bridge>,
 }
 
 #[derive(Default)]
@@ -375,6 +377,12 @@ impl Session {
                 .collect(),
             recording: views.recording.clone(),
             metrics: views.metrics,
+            plant: if self.bridge.is_some() {
+                PlantKind::External
+            } else {
+                PlantKind::Rapier
+            },
+            bridge: self.bridge.as_ref().map(crate::bridge::Bridge::status),
         }
     }
 

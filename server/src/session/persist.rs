@@ -155,7 +155,13 @@ impl Persistence {
 
     /// Stores a session's summary now (at creation), unconditionally: a new id is nobody
     /// else's.
+    ///
+    /// Sessions of external plants are not stored (docs/bridge.md "Restarts"): their robot's
+    /// link ends with the server, and a new session gives the driver a new endpoint.
     pub async fn save(&self, s: &Session) -> Result<(), StorageError> {
+        if s.bridge.is_some() {
+            return Ok(());
+        }
         let now = now_unix_ms();
         let row = self.summary(s, now, now + LEASE_MS);
         let r = self.storage.upsert_session(&row).await;
@@ -182,7 +188,12 @@ impl Persistence {
         let _writing = self.writing.lock().await;
         let now = now_unix_ms();
         let mut renewed = 0;
-        for s in self.sessions.list() {
+        for s in self
+            .sessions
+            .list()
+            .into_iter()
+            .filter(|s| s.bridge.is_none())
+        {
             let row = self.summary(&s, now, now + LEASE_MS);
             match self.storage.claim_session(&row).await {
                 Ok(true) => renewed += 1,
@@ -206,7 +217,12 @@ impl Persistence {
     pub async fn release_all(&self) -> Result<(), StorageError> {
         let _writing = self.writing.lock().await;
         let now = now_unix_ms();
-        for s in self.sessions.list() {
+        for s in self
+            .sessions
+            .list()
+            .into_iter()
+            .filter(|s| s.bridge.is_none())
+        {
             // Ended a millisecond ago: free to take by whoever starts next, even within the
             // same millisecond.
             let row = self.summary(&s, now, now - 1);
@@ -315,6 +331,8 @@ impl Persistence {
                 // Not stored: with an API token set, a restored session teaches without
                 // writing guides (docs/architecture.md §9).
                 guide_writer: !self.api_token_set,
+                // External plants are never stored ([`Self::save`]).
+                external: None,
             })
             .map_err(session_err)?;
         if let Some(g) = guide {

@@ -328,6 +328,7 @@ pub(crate) fn clock_name(c: ClockKind) -> &'static str {
     match c {
         ClockKind::Realtime => "realtime",
         ClockKind::Manual => "manual",
+        ClockKind::Lockstep => "lockstep",
     }
 }
 
@@ -336,6 +337,7 @@ pub(crate) fn clock(s: &str) -> Result<ClockKind, StorageError> {
     match s {
         "realtime" => Ok(ClockKind::Realtime),
         "manual" => Ok(ClockKind::Manual),
+        "lockstep" => Ok(ClockKind::Lockstep),
         other => Err(StorageError::Corrupt(format!("clock {other}"))),
     }
 }

@@ -401,6 +401,8 @@ pub(crate) mod fixtures {
             links: Vec::new(),
             recording: None,
             metrics: None,
+            plant: Default::default(),
+            bridge: None,
         }
     }
 

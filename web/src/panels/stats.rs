@@ -1,5 +1,6 @@
 //! Session and timing: clock and tick, the control loop's tick time and lateness, missed
-//! deadlines, faults, state frames and their latency; the reset button.
+//! deadlines, faults, state frames and their latency; an external plant's bridge; the reset
+//! button (a simulated arm only).
 
 use crate::action::Action;
 use crate::model::Model;
@@ -28,14 +29,30 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
         "frames {} (latency {:.1} ms)",
         model.frames, model.frame_latency_ms
     ));
-    ui.horizontal(|ui| {
-        if ui
-            .add_enabled(model.can_control, egui::Button::new("reset arm"))
-            .clicked()
-        {
-            actions.push(Action::ResetArm);
-        }
-    });
+    if let Some(b) = &st.bridge {
+        ui.label(format!(
+            "external plant: {}{}",
+            b.client.as_deref().unwrap_or("waiting for its driver"),
+            if b.hold { ", HOLD (no state)" } else { "" }
+        ));
+        ui.label(format!(
+            "bridge states {} · lost {} · late {} · rejected {} · malformed {}",
+            b.accepted,
+            b.lost,
+            b.late,
+            b.rejected,
+            b.malformed + b.wrong_version
+        ));
+    } else {
+        ui.horizontal(|ui| {
+            if ui
+                .add_enabled(model.can_control, egui::Button::new("reset arm"))
+                .clicked()
+            {
+                actions.push(Action::ResetArm);
+            }
+        });
+    }
     actions
 }
 
@@ -52,5 +69,28 @@ mod tests {
         h.run(|ui| show(ui, &m));
         assert!(h.texts().iter().any(|t| t == "clock Realtime, tick 1"));
         assert_eq!(h.click("reset arm", |ui| show(ui, &m)), [Action::ResetArm]);
+    }
+
+    #[test]
+    fn an_external_plant_shows_its_bridge_and_no_reset() {
+        let mut m = fixtures::operator();
+        if let Some(st) = m.state.as_mut() {
+            st.bridge = Some(vguide_shared::protocol::BridgeStatus {
+                client: Some("127.0.0.1:5000".into()),
+                hold: true,
+                accepted: 42,
+                ..Default::default()
+            });
+        }
+        let mut h = Harness::new();
+        h.run(|ui| show(ui, &m));
+        let texts = h.texts();
+        assert!(
+            texts
+                .iter()
+                .any(|t| t == "external plant: 127.0.0.1:5000, HOLD (no state)"),
+            "{texts:?}"
+        );
+        assert!(!texts.iter().any(|t| t == "reset arm"));
     }
 }
