@@ -186,7 +186,7 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
     )
     .await?;
     tokio::time::sleep(Duration::from_secs(1)).await;
-    let st = status(page).await?;
+    let st = status(&page).await?;
     assert_eq!(st["robot_mesh_triangles"], Value::Null);
     eprintln!(
         "BROWSER panda as skeleton: {} triangles drawn, frame cost {:.1} ms",
@@ -208,7 +208,7 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
     }
     st?;
     tokio::time::sleep(Duration::from_secs(1)).await;
-    let st = status(page).await?;
+    let st = status(&page).await?;
     eprintln!(
         "BROWSER panda: {} mesh triangles, {} triangles drawn, frame cost {:.1} ms",
         st["robot_mesh_triangles"],
