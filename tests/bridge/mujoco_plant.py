@@ -4,13 +4,14 @@ vguide's command each step over the bridge (docs/bridge.md, vguide_bridge.py).
 
     python mujoco_plant.py --endpoint udp://127.0.0.1:P --token HEX --server http://127.0.0.1:PORT \\
         --robot NAME --urdf PATH [--tip LINK] [--q0 Q1 ... Qn] [--clock lockstep|realtime] \\
-        [--max-steps N] [--exit-after-idle-s 5]
+        [--max-steps N] [--exit-after-idle-s 5] [--steps-from-stdin]
     python mujoco_plant.py --selftest --urdf PATH [--tip LINK] [--q0 ...]     # no network
 
 The model is vguide's own: the URDF is prepared by server/benches/mujoco_step.py's `prepare`
 (the chain rules of docs/robots.md, locked joints baked in), dt = 1 ms, gravity -z 9.81 m/s²,
 no contacts, and each joint's armature, damping and Coulomb friction are the ones the server
-reports for the robot (`GET /api/v1/robots/{NAME}`), so both engines simulate the same arm.
+reports for the robot (`GET /api/v1/robots/{NAME}`), so both engines simulate the same arm
+(the friction constraint made as hard as the step allows, as Rapier's is).
 It starts at --q0, else the robot's home_q, at rest.
 
 Each step applies the newest command: a joint-torque command as joint forces; a wrench
@@ -23,7 +24,8 @@ drag moves this arm). The arm does not move before its first command (brakes on)
 (on a timeout resend the state under a new seq), apply, step: the simulation runs at the
 speed vguide answers. --clock realtime: 1 kHz absolute deadlines; each step sends the state,
 applies the newest command received so far and steps (a step without a new command counts as
-a timeout).
+a timeout). --steps-from-stdin: lockstep on request, "N" per line on stdin runs N steps and
+answers {"steps": N, "tick": T} on stdout (tests step it as they step a manual clock).
 
 Ends on SIGTERM/SIGINT, after --max-steps, or when no command came for --exit-after-idle-s
 (the session ended), printing one JSON line to stdout:
@@ -76,6 +78,13 @@ class Plant:
             model.dof_armature[dof] = j["armature_kg_m2"]
             model.dof_damping[dof] = j["damping_n_m_s_per_rad"]
             model.dof_frictionloss[dof] = j["friction_n_m"]
+            # Dry friction as hard as the step allows (time constant 2·dt, MuJoCo's floor;
+            # impedance near 1), like vguide's Rapier friction row. With MuJoCo's defaults
+            # (20 ms, 0.9–0.95) the constraint is soft: a joint at rest creeps under torques
+            # below the bound and a slowly moving one feels less than τ_c, so vguide's
+            # friction compensation over-drives it (docs/bridge.md "Rapier and MuJoCo").
+            model.dof_solref[dof] = [2 * DT_S, 1.0]
+            model.dof_solimp[dof][:2] = [0.99, 0.999]
         self.model = model
         self.data = mujoco.MjData(model)
         self.n = model.nv
@@ -194,6 +203,32 @@ def run_lockstep(plant: Plant, client: BridgeClient, args, counters: Counters, s
         counters.progress()
 
 
+def run_on_request(plant: Plant, client: BridgeClient, args, counters: Counters, stop) -> None:
+    """Lockstep, but only when asked: each line "N" on stdin runs N lockstep steps, then
+    one JSON line {"steps": N, "tick": the last command's tick} goes to stdout. A test drives
+    the plant exactly as it steps a manual-clock session: deterministic, no wall-clock
+    timing. Ends at EOF."""
+    for line in sys.stdin:
+        if stop():
+            break
+        n = int(line.strip() or 0)
+        tick = None
+        for _ in range(n):
+            while True:
+                try:
+                    cmd = client.exchange(plant.q(), plant.dq(), timeout_s=LOCKSTEP_TIMEOUT_S)
+                    break
+                except TimeoutError:
+                    counters.timeouts += 1
+                    if stop():
+                        return
+            counters.command(cmd)
+            plant.step(cmd)
+            counters.steps += 1
+            tick = cmd.tick
+        print(json.dumps({"steps": n, "tick": tick}), flush=True)
+
+
 def run_realtime(plant: Plant, client: BridgeClient, args, counters: Counters, stop) -> None:
     """Each 1 ms deadline: send the state, apply the newest command so far, step."""
     period_ns = round(DT_S * 1e9)
@@ -261,6 +296,8 @@ def main() -> None:
     ap.add_argument("--tip", help="tip link (default: the server's tip_link)")
     ap.add_argument("--q0", type=float, nargs="+", help="initial joint angles, rad (default: home_q)")
     ap.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--steps-from-stdin", action="store_true",
+                    help="lockstep, N steps per line \"N\" read from stdin (answered with a JSON line)")
     ap.add_argument("--max-steps", type=int, default=sys.maxsize)
     ap.add_argument("--exit-after-idle-s", type=float, default=5.0,
                     help="end when no command came for this long")
@@ -284,6 +321,8 @@ def main() -> None:
         signal.signal(sig, lambda *_: stopping.append(True))
     counters = Counters()
     run = run_realtime if args.clock == "realtime" else run_lockstep
+    if args.steps_from_stdin:
+        run = run_on_request
     with BridgeClient(args.endpoint, args.token) as client:
         run(plant, client, args, counters, stop=lambda: bool(stopping))
     print(json.dumps({

@@ -7,6 +7,7 @@
 //! storage backends ([`Backend`], [`backend_tests!`]).
 
 pub mod cdp;
+pub mod mujoco;
 pub mod pg;
 pub mod proxy;
 pub mod trainee;
@@ -327,6 +328,19 @@ impl Api {
                 .context("token")?
                 .to_string(),
         })
+    }
+}
+
+/// What advances a session's time by whole ticks and answers the state after them: a
+/// manual-clock session (`POST …/step`), or a lockstep external plant stepped on request
+/// ([`mujoco::MujocoPlant`]). Lets one scripted scenario run on either plant.
+pub trait Stepper {
+    fn step(&self, ticks: u64) -> impl std::future::Future<Output = Result<Value>> + Send;
+}
+
+impl Stepper for SessionHandle {
+    async fn step(&self, ticks: u64) -> Result<Value> {
+        SessionHandle::step(self, ticks).await
     }
 }
 

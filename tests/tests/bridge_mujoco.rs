@@ -4,127 +4,18 @@
 //! both: lateral stiffness, orientation stiffness, free motion along the guide, the virtual
 //! stop, the soft guide's escape. Prints the comparison table of docs/bridge.md.
 //!
-//! Needs MuJoCo: `VGUIDE_MUJOCO_PYTHON` (set by `cargo xtask test`, which installs mujoco into
-//! `target/venv-mujoco`). Never skipped: without it the test fails and says so.
+//! MuJoCo is stepped on request, tick by tick as the manual clock is, so both runs are
+//! deterministic. Needs MuJoCo: `VGUIDE_MUJOCO_PYTHON` (set by `cargo xtask test`, which
+//! installs mujoco into `target/venv-mujoco`). Never skipped: without it the test fails and
+//! says so.
 
 use serde_json::{Value, json};
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
-use vguide_tests::{SessionHandle, TestServer, arr};
+use vguide_tests::mujoco::MujocoPlant;
+use vguide_tests::{SessionHandle, Stepper, TestServer, arr};
 
 fn workspace() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-/// The plant under a session, and how time advances on it.
-enum Plant {
-    /// Manual clock: `POST …/step`.
-    Rapier,
-    /// MuJoCo in lockstep, stepping as fast as the bridge answers: wait for the ticks.
-    Mujoco(tokio::process::Child),
-}
-
-struct Run {
-    s: SessionHandle,
-    plant: Plant,
-}
-
-impl Run {
-    async fn start(srv: &TestServer, mujoco: bool) -> anyhow::Result<Self> {
-        if !mujoco {
-            let s = srv
-                .api()
-                .create_session(&json!({ "clock": "manual", "mode": "free" }))
-                .await?;
-            return Ok(Self {
-                s,
-                plant: Plant::Rapier,
-            });
-        }
-        let python = std::env::var("VGUIDE_MUJOCO_PYTHON").map_err(|_| {
-            anyhow::anyhow!(
-                "VGUIDE_MUJOCO_PYTHON is not set: run `cargo xtask test` (it installs mujoco \
-                 into target/venv-mujoco), or point it at a python with mujoco and numpy"
-            )
-        })?;
-        let r = srv
-            .api()
-            .post(
-                "/api/v1/sessions",
-                None,
-                &json!({ "plant": "external", "clock": "lockstep", "mode": "free" }),
-            )
-            .await?;
-        anyhow::ensure!(r.status.as_u16() == 201, "{}", r.json);
-        let child = tokio::process::Command::new(python)
-            .arg(workspace().join("tests/bridge/mujoco_plant.py"))
-            .args([
-                "--endpoint",
-                r.json["bridge"]["endpoint"].as_str().unwrap_or(""),
-            ])
-            .args(["--token", r.json["bridge"]["token"].as_str().unwrap_or("")])
-            .args(["--server", &srv.base, "--robot", "ur5e"])
-            .arg("--urdf")
-            .arg(workspace().join("server/robots/ur5e.urdf"))
-            .args(["--tip", "tool0", "--exit-after-idle-s", "3"])
-            .kill_on_drop(true)
-            .stdout(std::process::Stdio::piped())
-            .spawn()?;
-        let s = SessionHandle {
-            api: srv.api(),
-            id: r.json["id"].as_str().unwrap_or_default().into(),
-            token: r.json["operator_token"].as_str().unwrap_or_default().into(),
-        };
-        let run = Self {
-            s,
-            plant: Plant::Mujoco(child),
-        };
-        // The plant connects and ticks.
-        run.advance(100).await?;
-        Ok(run)
-    }
-
-    fn name(&self) -> &'static str {
-        match self.plant {
-            Plant::Rapier => "rapier",
-            Plant::Mujoco(_) => "mujoco",
-        }
-    }
-
-    /// Lets at least `ticks` control periods pass; returns the state after them.
-    async fn advance(&self, ticks: u64) -> anyhow::Result<Value> {
-        match self.plant {
-            Plant::Rapier => self.s.step(ticks).await,
-            Plant::Mujoco(_) => {
-                let t0 = self.s.state().await?["tick"].as_u64().unwrap_or(0);
-                let started = Instant::now();
-                loop {
-                    let st = self.s.state().await?;
-                    if st["tick"].as_u64().unwrap_or(0) >= t0 + ticks {
-                        return Ok(st);
-                    }
-                    anyhow::ensure!(
-                        started.elapsed() < Duration::from_secs(60),
-                        "MuJoCo stopped ticking: {st}"
-                    );
-                    tokio::time::sleep(Duration::from_millis(5)).await;
-                }
-            }
-        }
-    }
-
-    async fn finish(self) -> anyhow::Result<Option<Value>> {
-        let Plant::Mujoco(child) = self.plant else {
-            return Ok(None);
-        };
-        self.s
-            .api
-            .delete(&self.s.path(""), Some(&self.s.token))
-            .await?;
-        let out = tokio::time::timeout(Duration::from_secs(20), child.wait_with_output()).await??;
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        Ok(serde_json::from_str(stdout.lines().last().unwrap_or("null")).ok())
-    }
 }
 
 fn p(st: &Value) -> [f64; 3] {
@@ -146,13 +37,18 @@ struct Feel {
     soft_held_m: f64,
     soft_escaped_m: f64,
     soft_escaped_force_n: f64,
+    hot_swap_step_n: f64,
 }
 
-/// The scenarios, in order, on one session.
-async fn feel(srv: &TestServer, run: &Run) -> anyhow::Result<Feel> {
-    let s = &run.s;
+/// The scenarios, in order, on session `s`, whose time `run` advances.
+async fn feel(
+    srv: &TestServer,
+    s: &SessionHandle,
+    run: &impl Stepper,
+    name: &str,
+) -> anyhow::Result<Feel> {
     let mut out = Feel::default();
-    let home = run.advance(200).await?;
+    let home = run.step(200).await?;
     let p0 = p(&home);
     let q0 = &home["tool"]["orientation"];
     // A straight guide along world y through the tool, the tool's orientation.
@@ -161,21 +57,21 @@ async fn feel(srv: &TestServer, run: &Run) -> anyhow::Result<Feel> {
         .collect();
     let g = srv
         .api()
-        .create_guide(&format!("feel-{}", run.name()), &json!(kps))
+        .create_guide(&format!("feel-{name}"), &json!(kps))
         .await?;
     s.attach(g["id"].as_i64().unwrap_or(0), None).await?;
     s.mode("guided").await?;
-    let rest = p(&run.advance(1000).await?);
+    let rest = p(&run.step(1000).await?);
     // Lateral stiffness: 20 N across the guide, 10 s to settle (MuJoCo's friction creeps).
     s.wrench([20.0, 0.0, 0.0, 0.0, 0.0, 0.0]).await?;
-    let pushed = p(&run.advance(10_000).await?);
+    let pushed = p(&run.step(10_000).await?);
     out.lateral_n_per_m = 20.0 / (pushed[0] - rest[0]);
     // Orientation stiffness: 2 N·m about world x.
     s.release().await?;
-    let st = run.advance(2000).await?;
+    let st = run.step(2000).await?;
     let q_rest = arr::<4>(&st["tool"]["orientation"]);
     s.wrench([0.0, 0.0, 0.0, 2.0, 0.0, 0.0]).await?;
-    let st = run.advance(10_000).await?;
+    let st = run.step(10_000).await?;
     let q1 = arr::<4>(&st["tool"]["orientation"]);
     // Rotation vector of q1·q_rest⁻¹, x component ([w, x, y, z]).
     let rel = vguide_shared::quat::mul(
@@ -186,28 +82,68 @@ async fn feel(srv: &TestServer, run: &Run) -> anyhow::Result<Feel> {
     out.rotational_n_m_per_rad = 2.0 / angle_x;
     // Free along the guide: a hand 5 cm along it and 1 cm to the side.
     s.release().await?;
-    let start = p(&run.advance(2000).await?);
+    let start = p(&run.step(2000).await?);
     s.hand([start[0] + 0.01, start[1] + 0.05, start[2]], None)
         .await?;
-    let st = run.advance(4000).await?;
+    let st = run.step(4000).await?;
     out.along_m = p(&st)[1] - start[1];
     out.along_lateral_m = (p(&st)[0] - start[0]).abs();
     // The virtual stop: the hand 5 cm past the guide's end.
     let end_y = p0[1] + 0.15;
     s.hand([p0[0], end_y + 0.05, p0[2]], None).await?;
-    let st = run.advance(5000).await?;
+    let st = run.step(5000).await?;
     out.past_stop_m = p(&st)[1] - end_y;
     // The soft guide: 15 N is held, a hand 15 cm away escapes.
     s.release().await?;
     s.mode("soft").await?;
-    let rest = p(&run.advance(2000).await?);
+    let rest = p(&run.step(2000).await?);
     s.wrench([15.0, 0.0, 0.0, 0.0, 0.0, 0.0]).await?;
-    out.soft_held_m = p(&run.advance(3000).await?)[0] - rest[0];
+    out.soft_held_m = p(&run.step(3000).await?)[0] - rest[0];
     s.hand([rest[0] + 0.15, rest[1], rest[2]], None).await?;
-    let st = run.advance(3000).await?;
+    let st = run.step(3000).await?;
     out.soft_escaped_m = p(&st)[0] - rest[0];
     let f = arr::<3>(&st["force"]);
     out.soft_escaped_force_n = dist(f, [0.0; 3]);
+    s.release().await?;
+    // A hot swap while the hand leads the tool along the guide at 0.1 m/s: to a refined
+    // guide on the same line (7 key points, chord parameterization).
+    // Mid-guide, clear of the virtual stops: the hand 5 cm before the middle, then walking.
+    s.mode("guided").await?;
+    let start = [p0[0], p0[1] - 0.05, p0[2]];
+    s.hand(start, None).await?;
+    run.step(3000).await?;
+    let kps: Vec<Value> = (0..7)
+        .map(|i| json!({ "position": [p0[0], p0[1] - 0.15 + 0.05 * i as f64, p0[2]], "orientation": q0 }))
+        .collect();
+    let refined = srv
+        .api()
+        .post(
+            "/api/v1/guides",
+            None,
+            &json!({ "name": format!("feel-{name}-refined"), "key_points": kps, "parameterization": "chord" }),
+        )
+        .await?;
+    anyhow::ensure!(refined.status.as_u16() == 201, "{}", refined.json);
+    let mut forces = Vec::new();
+    for k in 0..220 {
+        let y = start[1] + 0.1 * (5 * k) as f64 * 1e-3;
+        s.hand([start[0], y, start[2]], None).await?;
+        if k == 200 {
+            s.attach(refined.json["id"].as_i64().unwrap_or(0), None)
+                .await?;
+        }
+        if (195..215).contains(&k) {
+            for _ in 0..5 {
+                forces.push(arr::<3>(&run.step(1).await?["force"]));
+            }
+        } else {
+            run.step(5).await?;
+        }
+    }
+    out.hot_swap_step_n = forces
+        .windows(2)
+        .map(|w| dist(w[0], w[1]))
+        .fold(0.0, f64::max);
     s.release().await?;
     Ok(out)
 }
@@ -215,16 +151,21 @@ async fn feel(srv: &TestServer, run: &Run) -> anyhow::Result<Feel> {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_guide_feels_the_same_on_rapier_and_on_mujoco_over_the_bridge() -> anyhow::Result<()> {
     let srv = TestServer::spawn().await?;
-    let mut feels = Vec::new();
-    for mujoco in [false, true] {
-        let run = Run::start(&srv, mujoco).await?;
-        let name = run.name();
-        let f = feel(&srv, &run).await;
-        let report = run.finish().await?;
-        let f = f?;
-        eprintln!("FEEL {name}: {f:?}; plant report {report:?}");
-        feels.push(f);
-    }
+    let rapier = srv
+        .api()
+        .create_session(&json!({ "clock": "manual", "mode": "free" }))
+        .await?;
+    let r = feel(&srv, &rapier, &rapier, "rapier").await?;
+    eprintln!("FEEL rapier: {r:?}");
+    let urdf = workspace().join("server/robots/ur5e.urdf");
+    let mujoco =
+        MujocoPlant::start(&srv, json!({ "mode": "free" }), "ur5e", &urdf, "tool0").await?;
+    let m = feel(&srv, &mujoco.session, &mujoco, "mujoco").await;
+    let bridge = mujoco.session.state().await?["bridge"].clone();
+    let report = mujoco.finish().await?;
+    let m = m?;
+    eprintln!("FEEL mujoco: {m:?}; plant {report}; bridge {bridge}");
+    let feels = [r, m];
     let (r, m) = (&feels[0], &feels[1]);
     let gains = vguide_shared::protocol::Gains::default();
     let rows = [
@@ -270,6 +211,12 @@ async fn the_guide_feels_the_same_on_rapier_and_on_mujoco_over_the_bridge() -> a
             r.soft_escaped_m,
             m.soft_escaped_m,
         ),
+        (
+            "hot swap while moving: largest force step per tick, N",
+            0.0,
+            r.hot_swap_step_n,
+            m.hot_swap_step_n,
+        ),
     ];
     eprintln!("FEEL | scenario | target | Rapier | MuJoCo | MuJoCo vs Rapier |");
     eprintln!("FEEL |---|---|---|---|---|");
@@ -286,16 +233,11 @@ async fn the_guide_feels_the_same_on_rapier_and_on_mujoco_over_the_bridge() -> a
             "{name}: lateral stiffness {} N/m, want {k} ± 10 %",
             f.lateral_n_per_m
         );
-        // docs/bridge.md "Rapier and MuJoCo": MuJoCo's dry friction is a soft constraint
-        // that lets a joint at rest creep towards equilibrium (seconds), Rapier's holds it;
-        // the wrist's friction against a 2 N·m twist shows it most.
         let kr = gains.stiffness[3];
-        let tol = if name == "mujoco" { 0.25 } else { 0.1 };
         assert!(
-            (f.rotational_n_m_per_rad - kr).abs() <= tol * kr,
-            "{name}: orientation stiffness {} N·m/rad, want {kr} ± {:.0} %",
-            f.rotational_n_m_per_rad,
-            tol * 100.0
+            (f.rotational_n_m_per_rad - kr).abs() <= 0.1 * kr,
+            "{name}: orientation stiffness {} N·m/rad, want {kr} ± 10 %",
+            f.rotational_n_m_per_rad
         );
         assert!(
             f.along_m > 0.03,
@@ -323,9 +265,19 @@ async fn the_guide_feels_the_same_on_rapier_and_on_mujoco_over_the_bridge() -> a
             f.soft_escaped_m,
             f.soft_escaped_force_n
         );
+        assert!(
+            f.hot_swap_step_n <= 2.0,
+            "{name}: a {} N force step at the hot swap",
+            f.hot_swap_step_n
+        );
     }
     for (what, a, b) in [
         ("lateral stiffness", r.lateral_n_per_m, m.lateral_n_per_m),
+        (
+            "orientation stiffness",
+            r.rotational_n_m_per_rad,
+            m.rotational_n_m_per_rad,
+        ),
         ("motion along the guide", r.along_m, m.along_m),
     ] {
         assert!(

@@ -2,12 +2,15 @@
 //! phase 1 (key points in `free`), phase 2 (orientations in `guided_translation`), a local
 //! refinement in `soft` with continuous sampling, ending with a 6D guide on the demonstrated
 //! path. Also the same buttons over the WebSocket. Each test once on SQLite and once on
-//! Postgres.
+//! Postgres; the API workflow also with MuJoCo as the arm over the external-plant bridge.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde_json::{Value, json};
 use std::time::Duration;
-use vguide_tests::{Backend, SessionHandle, TestServer, arr, backend_tests, distance_to_polyline};
+use vguide_tests::mujoco::MujocoPlant;
+use vguide_tests::{
+    Backend, SessionHandle, Stepper, TestServer, arr, backend_tests, distance_to_polyline,
+};
 
 /// The demonstrated path: a curve in the plane z = 0.30 in front of the arm.
 fn path(u: f64) -> Vector3<f64> {
@@ -36,6 +39,7 @@ fn quat(v: &Value) -> UnitQuaternion<f64> {
 /// Moves the hand from `a` to `b` in `secs` (updating every 20 ms), then holds `settle` s.
 async fn drive(
     s: &SessionHandle,
+    plant: &impl Stepper,
     a: Vector3<f64>,
     b: Vector3<f64>,
     q: Option<(UnitQuaternion<f64>, UnitQuaternion<f64>)>,
@@ -48,9 +52,9 @@ async fn drive(
         let p = a + (b - a) * u;
         let o = q.map(|(qa, qb)| wxyz(&qa.slerp(&qb, u)));
         s.hand(p.into(), o).await?;
-        s.step(20).await?;
+        plant.step(20).await?;
     }
-    s.step((settle * 1000.0) as u64).await
+    plant.step((settle * 1000.0) as u64).await
 }
 
 fn tool_p(st: &Value) -> Vector3<f64> {
@@ -66,14 +70,41 @@ async fn phase_1_phase_2_refinement_through_the_api(backend: Backend) -> anyhow:
     let srv = TestServer::spawn_with_backend(backend).await?;
     let api = srv.api();
     let s = api.create_session(&json!({ "clock": "manual" })).await?;
+    whole_workflow(&api, &s, &s).await
+}
+
+/// The same workflow with MuJoCo as the arm, over the external-plant bridge (docs/bridge.md),
+/// stepped tick by tick as the manual clock is.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn phase_1_phase_2_refinement_on_mujoco_over_the_bridge() -> anyhow::Result<()> {
+    let srv = TestServer::spawn().await?;
+    let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../server/robots/ur5e.urdf");
+    let m = MujocoPlant::start(&srv, json!({}), "ur5e", &urdf, "tool0").await?;
+    whole_workflow(&srv.api(), &m.session, &m).await?;
+    let st = m.session.state().await?;
+    assert_eq!(st["plant"], "external");
+    assert_eq!(st["bridge"]["lost"], 0);
+    eprintln!(
+        "TEACHING on MuJoCo: plant {}, bridge {}",
+        m.finish().await?,
+        st["bridge"]
+    );
+    Ok(())
+}
+
+/// Phase 1 → phase 2 → refinement on session `s`, whose time `plant` advances.
+async fn whole_workflow(
+    api: &vguide_tests::Api,
+    s: &SessionHandle,
+    plant: &impl Stepper,
+) -> anyhow::Result<()> {
     let start = tool_p(&s.state().await?);
-    let down = quat(&s.state().await?["tool"]["orientation"]);
 
     // Phase 1: free mode, a key point at 8 places along the path.
     let us: Vec<f64> = (0..8).map(|k| k as f64 / 7.0).collect();
     let mut hand = start;
     for &u in &us {
-        let st = drive(&s, hand, path(u), None, 0.6, 1.2).await?;
+        let st = drive(s, plant, hand, path(u), None, 0.6, 1.2).await?;
         hand = path(u);
         let err = (tool_p(&st) - hand).norm();
         assert!(err < 0.004, "tool {err} m from the hand at u = {u}");
@@ -97,15 +128,18 @@ async fn phase_1_phase_2_refinement_through_the_api(backend: Backend) -> anyhow:
             "phase-1 key point {d} m off the demonstrated path"
         );
     }
-    let st = s.state().await?;
+    // The next tick follows it (a lockstep plant's session ticks on its next state).
+    let st = plant.step(1).await?;
     assert_eq!(st["guide"], json!({ "id": id, "version": 1 }));
 
     // Phase 2: guided_translation, teach the orientation at every key point.
     s.mode("guided_translation").await?;
-    let mut qprev = down;
+    // The hand takes the tool as it is (its orientation drifted freely in phase 1), then
+    // turns it.
+    let mut qprev = quat(&s.state().await?["tool"]["orientation"]);
     for &u in us.iter().rev() {
         let q = taught(u);
-        let st = drive(&s, hand, path(u), Some((qprev, q)), 0.6, 1.5).await?;
+        let st = drive(s, plant, hand, path(u), Some((qprev, q)), 0.6, 1.5).await?;
         hand = path(u);
         qprev = q;
         let got = quat(&st["tool"]["orientation"]);
@@ -130,17 +164,27 @@ async fn phase_1_phase_2_refinement_through_the_api(backend: Backend) -> anyhow:
             "key point at u = {u} has orientation {a} rad from the taught one"
         );
     }
-    assert_eq!(s.state().await?["guide"]["version"], 2);
+    assert_eq!(plant.step(1).await?["guide"]["version"], 2);
 
     // Refinement: soft mode, leave the guide 2.5 cm sideways, record a new portion by
     // continuous sampling, finish.
     s.mode("soft").await?;
     let off = Vector3::new(0.025, 0.0, 0.0);
     let (ua, ub) = (0.35, 0.65);
-    drive(&s, hand, path(ua), Some((qprev, taught(ua))), 1.0, 1.0).await?;
+    drive(
+        s,
+        plant,
+        hand,
+        path(ua),
+        Some((qprev, taught(ua))),
+        1.0,
+        1.0,
+    )
+    .await?;
     // Pull hard enough to escape the soft guide, then come back to 2.5 cm off.
     drive(
-        &s,
+        s,
+        plant,
         path(ua),
         path(ua) + Vector3::new(0.15, 0.0, 0.0),
         None,
@@ -149,7 +193,8 @@ async fn phase_1_phase_2_refinement_through_the_api(backend: Backend) -> anyhow:
     )
     .await?;
     let st = drive(
-        &s,
+        s,
+        plant,
         path(ua) + Vector3::new(0.15, 0.0, 0.0),
         path(ua) + off,
         Some((taught(ua), taught(ua))),
@@ -172,9 +217,9 @@ async fn phase_1_phase_2_refinement_through_the_api(backend: Backend) -> anyhow:
         let u = ua + (ub - ua) * k as f64 / n as f64;
         s.hand((path(u) + off).into(), Some(wxyz(&taught(u))))
             .await?;
-        s.step(20).await?;
+        plant.step(20).await?;
     }
-    s.step(500).await?;
+    plant.step(500).await?;
     let v3 = s.finish(Some(&json!({ "alpha": 2.0 }))).await?;
     assert_eq!(v3["version"], 3);
     assert_eq!(v3["change"]["kind"], "refined");
@@ -186,7 +231,7 @@ async fn phase_1_phase_2_refinement_through_the_api(backend: Backend) -> anyhow:
     );
     assert!(v3["programming_time_s"].as_f64().unwrap() > 3.0);
     // The refined guide is hot-swapped into the session.
-    assert_eq!(s.state().await?["guide"]["version"], 3);
+    assert_eq!(plant.step(1).await?["guide"]["version"], 3);
 
     // The final 6D guide: every key point lies on what was demonstrated (the phase-1 path,
     // or the refined portion), with the taught orientation; only the neighbours that Sec. 7.2

@@ -74,7 +74,7 @@ impl SessionCore {
         shared: Arc<SessionShared>,
         command: vguide_shared::protocol::BridgeCommandKind,
     ) -> Self {
-        let plant = Plant::External(ExternalPlant::new(command, q0));
+        let plant = Plant::External(Box::new(ExternalPlant::new(command, q0)));
         Self::with_plant(model, gains, q0, shared, plant)
     }
 

@@ -9,7 +9,7 @@ use vguide_shared::protocol::BridgeCommandKind;
 /// The arm a session's core controls.
 pub enum Plant {
     Rapier(Box<Sim>),
-    External(ExternalPlant),
+    External(Box<ExternalPlant>),
 }
 
 /// An external robot as the core sees it: the last state the bridge delivered, and the

@@ -246,11 +246,17 @@ impl Session {
     }
 
     /// Lets queued commands take effect before answering: a manual session runs one tick, a
-    /// real-time one is waited for (≤ 100 ms) until it has run them.
+    /// real-time one is waited for (≤ 100 ms) until it has run them. A lockstep session ticks
+    /// only when its plant sends a state (docs/bridge.md "Clocking"): its commands take effect
+    /// at the next one, and nothing is waited for.
     pub async fn settle(&self) -> Result<(), SessionError> {
-        if self.clock == ClockKind::Manual {
-            self.step(1).await?;
-            return Ok(());
+        match self.clock {
+            ClockKind::Manual => {
+                self.step(1).await?;
+                return Ok(());
+            }
+            ClockKind::Lockstep => return Ok(()),
+            ClockKind::Realtime => {}
         }
         // A real-time core drains its commands at the start of a tick: once two more ticks
         // are published, what was queued before shows in the snapshot (what answers and the
