@@ -301,17 +301,24 @@ def main() -> None:
     ap.add_argument("--max-steps", type=int, default=sys.maxsize)
     ap.add_argument("--exit-after-idle-s", type=float, default=5.0,
                     help="end when no command came for this long")
+    ap.add_argument("--robot-json", help="the robot's GET /api/v1/robots/{NAME} answer from a file "
+                    "(instead of --server and --robot)")
     ap.add_argument("--selftest", action="store_true",
                     help="no network: check the model holds still under its own gravity compensation")
     args = ap.parse_args()
     if args.selftest:
         selftest(args)
         return
-    missing = [f"--{a}" for a in ("endpoint", "token", "server", "robot") if getattr(args, a) is None]
+    needed = ("endpoint", "token") if args.robot_json else ("endpoint", "token", "server", "robot")
+    missing = [f"--{a}" for a in needed if getattr(args, a) is None]
     if missing:
         ap.error(f"{', '.join(missing)} required (or --selftest)")
 
-    robot = fetch_robot(args.server, args.robot)
+    if args.robot_json:
+        with open(args.robot_json, encoding="utf-8") as fh:
+            robot = json.load(fh)
+    else:
+        robot = fetch_robot(args.server, args.robot)
     plant = Plant(args.urdf, args.tip or robot["tip_link"], robot["joints"])
     warn_on_lock_mismatch(plant, robot["locked_joints"])
     plant.reset(args.q0 or robot["home_q"])

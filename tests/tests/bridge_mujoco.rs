@@ -11,7 +11,7 @@
 
 use serde_json::{Value, json};
 use std::path::PathBuf;
-use vguide_tests::mujoco::MujocoPlant;
+use vguide_tests::mujoco::{MujocoPlant, Pace};
 use vguide_tests::{SessionHandle, Stepper, TestServer, arr};
 
 fn workspace() -> PathBuf {
@@ -158,8 +158,15 @@ async fn the_guide_feels_the_same_on_rapier_and_on_mujoco_over_the_bridge() -> a
     let r = feel(&srv, &rapier, &rapier, "rapier").await?;
     eprintln!("FEEL rapier: {r:?}");
     let urdf = workspace().join("server/robots/ur5e.urdf");
-    let mujoco =
-        MujocoPlant::start(&srv, json!({ "mode": "free" }), "ur5e", &urdf, "tool0").await?;
+    let mujoco = MujocoPlant::start(
+        &srv,
+        json!({ "mode": "free" }),
+        "ur5e",
+        &urdf,
+        "tool0",
+        Pace::OnRequest,
+    )
+    .await?;
     let m = feel(&srv, &mujoco.session, &mujoco, "mujoco").await;
     let bridge = mujoco.session.state().await?["bridge"].clone();
     let report = mujoco.finish().await?;

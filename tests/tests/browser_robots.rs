@@ -31,11 +31,11 @@ async fn status(page: &Page) -> anyhow::Result<Value> {
     page.eval("window.vguideStatus || null").await
 }
 
-/// A test server with the viewer bundle and one example-robot-data robot, `NAME=PATH`
-/// (`path_in_package` inside the unpacked package), on a fresh database.
+/// A test server with the viewer bundle and, besides the built-in UR5e, one
+/// example-robot-data robot `NAME=PATH` (`path_in_package` inside the unpacked package), on
+/// a fresh database.
 async fn robot_server(
-    name: &str,
-    path_in_package: &str,
+    robot: Option<(&str, &str)>,
 ) -> anyhow::Result<(TestServer, tempfile::TempDir)> {
     let dist = workspace().join("web/dist");
     assert!(
@@ -45,24 +45,28 @@ async fn robot_server(
     let dir = tempfile::tempdir()?;
     let mut cfg = vguide_server::config::Config::for_tests(dir.path().join("b.db"));
     cfg.web_dir = dist;
-    let urdf = robot_data_dir().join(path_in_package);
-    cfg.robots = vec![
-        format!("{name}={}", urdf.display())
-            .parse()
-            .map_err(anyhow::Error::msg)?,
-    ];
+    if let Some((name, path_in_package)) = robot {
+        let urdf = robot_data_dir().join(path_in_package);
+        cfg.robots = vec![
+            format!("{name}={}", urdf.display())
+                .parse()
+                .map_err(anyhow::Error::msg)?,
+        ];
+    }
     Ok((TestServer::spawn_with(cfg).await?, dir))
 }
 
 /// What an operator does with a new robot in the viewer, with real input events: drags its
 /// tool three times, recording a key point with space at the end of each drag; finishes;
 /// follows the new guide; then drags key point 1's gizmo, which makes version 2 with that
-/// key point moved. Screenshots `target/browser-NAME-{taught,edited}.png`.
+/// key point moved. `name` is the session's robot; screenshots
+/// `target/browser-LABEL-{taught,edited}.png`.
 async fn teach_edit_and_follow(
     srv: &TestServer,
     s: &vguide_tests::SessionHandle,
     page: &Page,
     name: &str,
+    label: &str,
 ) -> anyhow::Result<()> {
     // Teach the arm in the browser: drag the tool three times, recording a key point with
     // space at the end of each drag, finish, and follow the new guide.
@@ -118,7 +122,7 @@ async fn teach_edit_and_follow(
     .await??;
     tokio::time::sleep(Duration::from_secs(2)).await;
     std::fs::write(
-        workspace().join(format!("target/browser-{name}-taught.png")),
+        workspace().join(format!("target/browser-{label}-taught.png")),
         page.screenshot().await?,
     )?;
 
@@ -160,7 +164,7 @@ async fn teach_edit_and_follow(
     })
     .await??;
     std::fs::write(
-        workspace().join(format!("target/browser-{name}-edited.png")),
+        workspace().join(format!("target/browser-{label}-edited.png")),
         page.screenshot().await?,
     )?;
     Ok(())
@@ -168,7 +172,8 @@ async fn teach_edit_and_follow(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
-    let (srv, _dir) = robot_server("panda", "robots/panda_description/urdf/panda.urdf").await?;
+    let (srv, _dir) =
+        robot_server(Some(("panda", "robots/panda_description/urdf/panda.urdf"))).await?;
     let s = srv
         .api()
         .create_session(&json!({ "clock": "realtime", "robot": "panda" }))
@@ -226,7 +231,7 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
         "base, 7 links and the tool on screen: {robot_px:?}"
     );
 
-    teach_edit_and_follow(&srv, &s, &page, "panda").await?;
+    teach_edit_and_follow(&srv, &s, &page, "panda", "panda").await?;
     page.close().await?;
 
     let target = workspace().join("target");
@@ -300,7 +305,8 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
 /// a guide on it as on the Panda.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_ur10_is_taught_and_edited_in_the_browser() -> anyhow::Result<()> {
-    let (srv, _dir) = robot_server("ur10", "robots/ur_description/urdf/ur10_robot.urdf").await?;
+    let (srv, _dir) =
+        robot_server(Some(("ur10", "robots/ur_description/urdf/ur10_robot.urdf"))).await?;
     let s = srv
         .api()
         .create_session(&json!({ "clock": "realtime", "robot": "ur10" }))
@@ -350,8 +356,61 @@ async fn a_ur10_is_taught_and_edited_in_the_browser() -> anyhow::Result<()> {
         workspace().join("target/browser-ur10-meshes.png"),
         page.screenshot().await?,
     )?;
-    teach_edit_and_follow(&srv, &s, &page, "ur10").await?;
+    teach_edit_and_follow(&srv, &s, &page, "ur10", "ur10").await?;
     page.close().await?;
+    srv.stop().await?;
+    Ok(())
+}
+
+/// MuJoCo as the arm, over the external-plant bridge at 1 kHz (docs/bridge.md), with the
+/// viewer watching: the person's drags in the browser move the MuJoCo arm (the plant applies
+/// the virtual hand's wrench), teach it a guide, follow it and edit it; the session panel
+/// shows the bridge. Screenshots `target/browser-mujoco-{taught,edited}.png`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mujoco_arm_over_the_bridge_is_taught_and_edited_in_the_browser() -> anyhow::Result<()> {
+    use vguide_tests::mujoco::{MujocoPlant, Pace};
+    let (srv, _dir) = robot_server(None).await?;
+    let urdf = workspace().join("server/robots/ur5e.urdf");
+    // SwiftShader and the debug server share two cores with the Python plant: a state can
+    // come late, so the link may be silent up to 200 ms before the session holds.
+    let m = MujocoPlant::start(
+        &srv,
+        json!({ "mode": "free", "bridge_timeout_ms": 200 }),
+        "ur5e",
+        &urdf,
+        "tool0",
+        Pace::Realtime,
+    )
+    .await?;
+    let s = &m.session;
+    let browser = Browser::launch().await?;
+    let page = browser
+        .page(
+            &format!("{}/?session={}&token={}", srv.base, s.id, s.token),
+            1280,
+            800,
+        )
+        .await?;
+    page.wait_for(
+        "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 10",
+        Duration::from_secs(90),
+    )
+    .await?;
+    let st = s.state().await?;
+    assert_eq!(st["plant"], "external");
+    assert!(
+        st["bridge"]["accepted"].as_u64().unwrap_or(0) > 100,
+        "{}",
+        st["bridge"]
+    );
+    teach_edit_and_follow(&srv, s, &page, "ur5e", "mujoco").await?;
+    let st = s.state().await?;
+    eprintln!(
+        "BROWSER mujoco over the bridge: {} ticks, missed deadlines {}, bridge {}",
+        st["stats"]["ticks"], st["stats"]["missed_deadlines"], st["bridge"]
+    );
+    page.close().await?;
+    eprintln!("BROWSER mujoco plant: {}", m.finish().await?);
     srv.stop().await?;
     Ok(())
 }

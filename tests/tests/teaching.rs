@@ -7,7 +7,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use serde_json::{Value, json};
 use std::time::Duration;
-use vguide_tests::mujoco::MujocoPlant;
+use vguide_tests::mujoco::{MujocoPlant, Pace};
 use vguide_tests::{
     Backend, SessionHandle, Stepper, TestServer, arr, backend_tests, distance_to_polyline,
 };
@@ -79,7 +79,7 @@ async fn phase_1_phase_2_refinement_through_the_api(backend: Backend) -> anyhow:
 async fn phase_1_phase_2_refinement_on_mujoco_over_the_bridge() -> anyhow::Result<()> {
     let srv = TestServer::spawn().await?;
     let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../server/robots/ur5e.urdf");
-    let m = MujocoPlant::start(&srv, json!({}), "ur5e", &urdf, "tool0").await?;
+    let m = MujocoPlant::start(&srv, json!({}), "ur5e", &urdf, "tool0", Pace::OnRequest).await?;
     whole_workflow(&srv.api(), &m.session, &m).await?;
     let st = m.session.state().await?;
     assert_eq!(st["plant"], "external");

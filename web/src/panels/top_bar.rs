@@ -1,5 +1,6 @@
 //! The top bar: the mode buttons first (they never move), then the connection, the session
-//! time, the session and the role, each in a slot of fixed width.
+//! time, the session and the role, each in a slot of fixed width; last, for an external
+//! plant, its link (docs/bridge.md).
 
 use super::controls::mark;
 use super::session::short_id;
@@ -52,6 +53,20 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
                 "observer (read-only)"
             });
         }
+        if let Some(b) = model.state.as_ref().and_then(|s| s.bridge.as_ref()) {
+            ui.separator();
+            let (colour, text) = if b.hold {
+                (
+                    Color32::from_rgb(220, 120, 30),
+                    "external arm: HOLD (no state)",
+                )
+            } else if b.client.is_none() {
+                (Color32::GRAY, "external arm: waiting for its driver")
+            } else {
+                (Color32::from_rgb(40, 140, 200), "external arm")
+            };
+            ui.label(egui::RichText::new(text).color(colour));
+        }
     });
     actions
 }
@@ -103,6 +118,31 @@ mod tests {
         observer.can_control = false;
         h.run(|ui| show(ui, &observer));
         assert!(h.click("guided", |ui| show(ui, &observer)).is_empty());
+    }
+
+    #[test]
+    fn an_external_arm_shows_its_link() {
+        let mut m = fixtures::operator();
+        let mut h = Harness::new();
+        h.run(|ui| show(ui, &m));
+        assert!(!h.texts().iter().any(|t| t.starts_with("external arm")));
+        if let Some(st) = m.state.as_mut() {
+            st.bridge = Some(vguide_shared::protocol::BridgeStatus {
+                client: Some("127.0.0.1:5000".into()),
+                ..Default::default()
+            });
+        }
+        h.run(|ui| show(ui, &m));
+        assert!(h.texts().iter().any(|t| t == "external arm"));
+        if let Some(b) = m.state.as_mut().and_then(|s| s.bridge.as_mut()) {
+            b.hold = true;
+        }
+        h.run(|ui| show(ui, &m));
+        assert!(
+            h.texts()
+                .iter()
+                .any(|t| t == "external arm: HOLD (no state)")
+        );
     }
 
     /// The new user: the mode tabs shifted when the time gained a digit.
