@@ -593,13 +593,13 @@ pub struct CreateSession {
     pub robot: Option<String>,
     /// `rapier` (default) or `external`: the arm is a robot driver or simulator behind the
     /// UDP bridge (docs/bridge.md); the response then carries `bridge`.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plant: Option<PlantKind>,
     /// External plants: what the bridge commands (`joint_torque` default).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub command: Option<BridgeCommandKind>,
     /// External plants: no state for this long gives `hold` commands (default 20, 1 ‥ 1000).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bridge_timeout_ms: Option<u32>,
 }
 

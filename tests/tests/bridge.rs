@@ -1,5 +1,6 @@
 //! The external-plant bridge (docs/bridge.md) against a real server: a Rust client drives a
-//! lockstep session (one tick per state; the commanded torque is Pinocchio's gravity), the
+//! lockstep session (one tick per state; the commanded torque is Pinocchio's gravity; a
+//! measured tool wrench is the operator's push), the
 //! Python reference client runs its example loop, and every fault the bridge must survive:
 //! wrong token, wrong length, wrong version, NaN, duplicates, reordering, a stranger, a
 //! client that stops (hold, fault event, recovery) and a flood from a stranger port.
@@ -91,18 +92,31 @@ async fn a_lockstep_session_ticks_once_per_state_and_commands_gravity() -> anyho
                 worst = worst.max((a - b).abs());
             }
         }
+        // A force/torque sensor's reading: the operator's push in the state.
+        let smp = &fx.samples[19];
+        let cmd = c.exchange(
+            &smp.q,
+            &[0.0; 6],
+            Some([5.0, -2.0, 1.0, 0.1, 0.2, 0.3]),
+            Duration::from_secs(2),
+        )?;
+        last_tick = cmd.tick;
         Ok((worst, last_tick))
     });
     let (worst, last_tick) = handle.await??;
     eprintln!("BRIDGE lockstep: τ vs Pinocchio's g(q) worst {worst:.2e} N·m over 20 states");
     assert!(worst < 1e-6, "τ differs from g(q) by {worst} N·m");
     let st = s.state().await?;
-    assert_eq!(st["tick"].as_u64(), Some(tick0 + 20), "one tick per state");
-    assert_eq!(last_tick, tick0 + 20);
+    assert_eq!(st["tick"].as_u64(), Some(tick0 + 21), "one tick per state");
+    assert_eq!(last_tick, tick0 + 21);
+    assert_eq!(
+        st["operator"]["wrench"],
+        json!([5.0, -2.0, 1.0, 0.1, 0.2, 0.3])
+    );
     let b = &st["bridge"];
     assert_eq!(
         (b["accepted"].as_u64(), b["commands"].as_u64()),
-        (Some(20), Some(20))
+        (Some(21), Some(21))
     );
     assert_eq!(b["lost"], 0);
     assert!(

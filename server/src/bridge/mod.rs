@@ -1,6 +1,6 @@
 //! The external-plant bridge (docs/bridge.md): one UDP socket and one OS thread per external
 //! session. The thread owns the session's real-time core: it receives the robot's states,
-//! runs the tick ([`loops`]), and sends the command back. The datagram layout is
+//! runs the tick (`loops.rs`), and sends the command back. The datagram layout is
 //! [`vguide_shared::bridge`].
 
 mod link;
