@@ -232,3 +232,96 @@ async fn guide_and_mode_changes_are_pushed(backend: Backend) -> anyhow::Result<(
     );
     Ok(())
 }
+
+/// A raw WebSocket connection (handshake by hand) that can send frames no client library
+/// would: issue 12 finding 12, malformed frames must end with a close code.
+async fn raw_ws(srv: &TestServer, session: &str) -> anyhow::Result<tokio::net::TcpStream> {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut tcp = tokio::net::TcpStream::connect(srv.addr).await?;
+    let req = format!(
+        "GET /api/v1/sessions/{session}/ws HTTP/1.1\r\nHost: {}\r\nUpgrade: websocket\r\n\
+         Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\
+         Sec-WebSocket-Version: 13\r\n\r\n",
+        srv.addr
+    );
+    tcp.write_all(req.as_bytes()).await?;
+    let mut head = Vec::new();
+    while !head.ends_with(b"\r\n\r\n") {
+        let mut b = [0u8; 1];
+        tcp.read_exact(&mut b).await?;
+        head.push(b[0]);
+    }
+    let head = String::from_utf8_lossy(&head);
+    anyhow::ensure!(head.starts_with("HTTP/1.1 101"), "{head}");
+    Ok(tcp)
+}
+
+/// Reads server frames (unmasked) until a close frame; returns its code, or `None` if the
+/// connection ended without one.
+async fn close_code_of(tcp: &mut tokio::net::TcpStream) -> anyhow::Result<Option<u16>> {
+    use tokio::io::AsyncReadExt;
+    let read = async {
+        loop {
+            let mut h = [0u8; 2];
+            if tcp.read_exact(&mut h).await.is_err() {
+                return Ok(None);
+            }
+            let len = match h[1] & 0x7f {
+                126 => {
+                    let mut l = [0u8; 2];
+                    tcp.read_exact(&mut l).await?;
+                    u16::from_be_bytes(l) as usize
+                }
+                127 => {
+                    let mut l = [0u8; 8];
+                    tcp.read_exact(&mut l).await?;
+                    u64::from_be_bytes(l) as usize
+                }
+                n => n as usize,
+            };
+            let mut payload = vec![0u8; len];
+            tcp.read_exact(&mut payload).await?;
+            if h[0] & 0x0f == 0x8 {
+                return anyhow::Ok(
+                    (payload.len() >= 2).then(|| u16::from_be_bytes([payload[0], payload[1]])),
+                );
+            }
+        }
+    };
+    tokio::time::timeout(Duration::from_secs(10), read).await?
+}
+
+#[tokio::test]
+async fn malformed_frames_end_with_a_close_code() -> anyhow::Result<()> {
+    use tokio::io::AsyncWriteExt;
+    let srv = TestServer::spawn().await?;
+    let s = srv
+        .api()
+        .create_session(&json!({ "clock": "manual" }))
+        .await?;
+    // (first bytes of the frame, payload, masked, the close code RFC 6455 §7.4.1 asks for)
+    let mut big = vec![0x81u8, 0x80 | 127];
+    big.extend_from_slice(&(1u64 << 20).to_be_bytes());
+    big.extend_from_slice(&[0; 4]);
+    let cases: [(&str, Vec<u8>, u16); 4] = [
+        // A text frame whose payload is not UTF-8.
+        ("not UTF-8", vec![0x81, 0x81, 0, 0, 0, 0, 0xff], 1007),
+        // A frame with a reserved bit set.
+        ("reserved bit", vec![0xc1, 0x81, 0, 0, 0, 0, b'x'], 1002),
+        // A client frame without a mask.
+        ("unmasked", vec![0x81, 0x01, b'x'], 1002),
+        // A message announced at 1 MiB, over the 64 KiB limit.
+        ("too big", big, 1009),
+    ];
+    for (what, frame, want) in cases {
+        let mut tcp = raw_ws(&srv, &s.id).await?;
+        tcp.write_all(&frame).await?;
+        let got = close_code_of(&mut tcp).await?;
+        eprintln!("WS {what}: close code {got:?}");
+        assert_eq!(got, Some(want), "{what}");
+    }
+    // The server goes on serving.
+    assert_eq!(srv.api().get("/healthz").await?.status, StatusCode::OK);
+    srv.stop().await?;
+    Ok(())
+}

@@ -102,7 +102,41 @@ pub async fn upgrade(
     let ws = ws.map_err(|e| ApiError::new(e.status(), "not_a_websocket", e.body_text()))?;
     Ok(ws
         .max_message_size(MAX_MESSAGE_BYTES)
+        // A frame's header that announces more is refused at once (1009), not buffered.
+        .max_frame_size(MAX_MESSAGE_BYTES)
         .on_upgrade(move |socket| run(state, s, socket, rate, access)))
+}
+
+/// What the reader hands the writer: a message, or the close frame that ends the connection.
+enum Reply {
+    Message(Box<ServerMessage>),
+    Close { code: u16, reason: String },
+}
+
+/// RFC 6455 §7.4.1 close codes.
+const CLOSE_PROTOCOL_ERROR: u16 = 1002;
+const CLOSE_INVALID_PAYLOAD: u16 = 1007;
+const CLOSE_POLICY_VIOLATION: u16 = 1008;
+const CLOSE_MESSAGE_TOO_BIG: u16 = 1009;
+
+/// The close code for a frame the WebSocket layer refused (issue 12 finding 12: malformed
+/// frames were dropped without one): a text frame that is not UTF-8 → 1007, a message over
+/// [`MAX_MESSAGE_BYTES`] → 1009, any other protocol violation (unmasked, reserved bits, bad
+/// opcode) → 1002. `None` when the connection itself failed (nothing to tell).
+fn close_code(e: &axum::Error) -> Option<(u16, String)> {
+    let ws = std::error::Error::source(e)?.downcast_ref::<tungstenite::Error>()?;
+    let code = match ws {
+        tungstenite::Error::Utf8(_) => CLOSE_INVALID_PAYLOAD,
+        tungstenite::Error::Capacity(_) => CLOSE_MESSAGE_TOO_BIG,
+        tungstenite::Error::Protocol(_) => CLOSE_PROTOCOL_ERROR,
+        _ => return None,
+    };
+    // A close reason is at most 123 bytes.
+    let mut reason = ws.to_string();
+    while reason.len() > 123 {
+        reason.pop();
+    }
+    Some((code, reason))
 }
 
 fn text(msg: &ServerMessage) -> Message {
@@ -115,7 +149,7 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
     state.metrics.ws_clients.fetch_add(1, Ordering::Relaxed);
     let (mut sink, mut stream) = socket.split();
     let (rate_tx, mut rate_rx) = watch::channel(rate);
-    let (reply_tx, mut reply_rx) = mpsc::channel::<ServerMessage>(32);
+    let (reply_tx, mut reply_rx) = mpsc::channel::<Reply>(32);
     let mut events = s.events.subscribe();
     let hello = ServerMessage::Hello {
         protocol_version: PROTOCOL_VERSION,
@@ -185,11 +219,11 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
                     Err(_) => break,
                 },
                 reply = reply_rx.recv() => match reply {
-                    Some(ServerMessage::Error { code, message }) if code == "close" => {
-                        let _ = sink.send(Message::Close(Some(CloseFrame { code: 1008, reason: Utf8Bytes::from(message) }))).await;
+                    Some(Reply::Close { code, reason }) => {
+                        let _ = sink.send(Message::Close(Some(CloseFrame { code, reason: Utf8Bytes::from(reason) }))).await;
                         break;
                     }
-                    Some(msg) => if sink.send(text(&msg)).await.is_err() { break; },
+                    Some(Reply::Message(msg)) => if sink.send(text(&msg)).await.is_err() { break; },
                     None => break,
                 },
                 changed = rate_rx.changed() => {
@@ -208,11 +242,22 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
     let mut refill = Instant::now();
     let mut over = 0u32;
     let mut window = Instant::now();
-    let error = |code: &str, message: String| ServerMessage::Error {
-        code: code.to_string(),
-        message,
+    let error = |code: &str, message: String| {
+        Reply::Message(Box::new(ServerMessage::Error {
+            code: code.to_string(),
+            message,
+        }))
     };
-    while let Some(Ok(msg)) = stream.next().await {
+    while let Some(next) = stream.next().await {
+        let msg = match next {
+            Ok(msg) => msg,
+            Err(e) => {
+                if let Some((code, reason)) = close_code(&e) {
+                    let _ = reply_tx.try_send(Reply::Close { code, reason });
+                }
+                break;
+            }
+        };
         let body = match msg {
             Message::Text(t) => t,
             Message::Binary(_) => {
@@ -241,7 +286,10 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
                 ));
             }
             if f64::from(over) > 2.0 * limit {
-                let _ = reply_tx.try_send(error("close", "message rate limit exceeded".into()));
+                let _ = reply_tx.try_send(Reply::Close {
+                    code: CLOSE_POLICY_VIOLATION,
+                    reason: "message rate limit exceeded".into(),
+                });
                 break;
             }
             continue;
