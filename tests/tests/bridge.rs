@@ -370,3 +370,79 @@ async fn the_python_reference_client_runs_its_example_loop() -> anyhow::Result<(
     srv.stop().await?;
     Ok(())
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_that_comes_back_elsewhere_is_not_sprung_back() -> anyhow::Result<()> {
+    let srv = TestServer::spawn().await?;
+    let (s, addr, token) = external(
+        &srv,
+        json!({ "plant": "external", "clock": "lockstep", "command": "wrench",
+                "mode": "free", "bridge_timeout_ms": 50 }),
+    )
+    .await?;
+    let q0 = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0];
+    let mut q1 = q0;
+    q1[0] += 0.15;
+    // Where the tool is at q1 and at q0 (the state shows the pose of the last state sent).
+    let (a, t) = (addr.clone(), token.clone());
+    let mut c =
+        tokio::task::spawn_blocking(move || BridgeClient::connect(a.as_str(), &t)).await??;
+    let mut poses = Vec::new();
+    for q in [q1, q0] {
+        c = tokio::task::spawn_blocking(move || {
+            c.exchange(&q, &[0.0; 6], None, Duration::from_secs(2))
+                .map(|_| c)
+        })
+        .await??;
+        poses.push(s.state().await?["tool"].clone());
+    }
+    // A guide from the tool at q0 to the tool at q1; followed in `guided`.
+    let mid: Vec<f64> = (0..3)
+        .map(|k| {
+            0.5 * (poses[0]["position"][k].as_f64().unwrap_or(0.0)
+                + poses[1]["position"][k].as_f64().unwrap_or(0.0))
+        })
+        .collect();
+    let kps = json!([
+        poses[1],
+        { "position": mid, "orientation": poses[1]["orientation"] },
+        poses[0],
+    ]);
+    let g = srv.api().create_guide("q0 to q1", &kps).await?;
+    s.attach(g["id"].as_i64().unwrap_or(0), None).await?;
+    s.mode("guided").await?;
+    // The robot at q0 under the guide, then silent: hold.
+    let c = tokio::task::spawn_blocking(move || -> anyhow::Result<f64> {
+        let mut worst = 0.0f64;
+        for _ in 0..50 {
+            let cmd = c.exchange(&q0, &[0.0; 6], None, Duration::from_secs(2))?;
+            worst = worst.max(cmd.wrench[..3].iter().map(|f| f * f).sum::<f64>().sqrt());
+        }
+        Ok(worst)
+    })
+    .await??;
+    assert!(c < 5.0, "on the guide at q0 the guide pushes {c} N");
+    let st = wait_state(&s, |st| st["bridge"]["hold"] == true).await?;
+    assert_eq!(st["mode"], "guided");
+    // It comes back (a restarted driver) at q1, on the guide 7 cm further along: the guide
+    // takes it where it is rather than springing it back to where its mechanism was.
+    let forces = tokio::task::spawn_blocking(move || -> anyhow::Result<Vec<f64>> {
+        let mut c = BridgeClient::connect(addr.as_str(), &token)?;
+        let mut out = Vec::new();
+        for _ in 0..20 {
+            let cmd = c.exchange(&q1, &[0.0; 6], None, Duration::from_secs(2))?;
+            assert!(!cmd.hold());
+            out.push(cmd.wrench[..3].iter().map(|f| f * f).sum::<f64>().sqrt());
+        }
+        Ok(out)
+    })
+    .await??;
+    let worst = forces.iter().copied().fold(0.0, f64::max);
+    eprintln!("BRIDGE back at q1 after a hold: guide force ≤ {worst:.3} N over 20 ticks");
+    assert!(
+        worst < 5.0,
+        "the guide sprang the tool back with {worst} N: {forces:?}"
+    );
+    srv.stop().await?;
+    Ok(())
+}

@@ -385,6 +385,11 @@ impl SessionCore {
 
     /// Delivers an external plant's state (validated finite by the bridge's decoder): used
     /// by the next tick. Clears a hold.
+    ///
+    /// The first state, and the first after a hold, may put the arm anywhere (it is where the
+    /// robot is, not where the last tick thought it was): the guide's virtual mechanism is
+    /// re-anchored at the new tool pose, as after a reset, so the guide does not spring the
+    /// tool towards where its mechanism was (docs/bridge.md "Hold").
     pub fn deliver_state(
         &mut self,
         seq: u64,
@@ -393,14 +398,26 @@ impl SessionCore {
         measured_wrench: Option<[f64; 6]>,
     ) {
         let n = self.model.dof();
-        if let Some(e) = self.plant.external_mut() {
-            e.q[..n].copy_from_slice(&q[..n]);
-            e.dq[..n].copy_from_slice(&dq[..n]);
-            e.measured_wrench = measured_wrench.map(Vector6::from);
-            e.seq = seq;
-            if e.hold {
-                e.hold = false;
-                self.fault(FaultKind::BridgeResumed);
+        let Some(e) = self.plant.external_mut() else {
+            return;
+        };
+        e.q[..n].copy_from_slice(&q[..n]);
+        e.dq[..n].copy_from_slice(&dq[..n]);
+        e.measured_wrench = measured_wrench.map(Vector6::from);
+        e.seq = seq;
+        let (resumed, reanchor) = (e.hold, e.hold || !e.connected);
+        e.hold = false;
+        e.connected = true;
+        let q = e.q;
+        if resumed {
+            self.fault(FaultKind::BridgeResumed);
+        }
+        if reanchor {
+            self.model.forward(&q, &GRAVITY_M_PER_S2, &mut self.kin);
+            if let Some(g) = self.ctrl.guide().cloned() {
+                // `g` keeps the guide alive: nothing is freed on this thread.
+                self.ctrl.set_guide(None, &self.kin.world_from_tcp);
+                self.ctrl.set_guide(Some(g), &self.kin.world_from_tcp);
             }
         }
     }

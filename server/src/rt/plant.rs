@@ -25,6 +25,8 @@ pub struct ExternalPlant {
     pub seq: u64,
     /// No state for the bridge timeout: the tick commands zero guide force (gravity only).
     pub hold: bool,
+    /// A state has arrived since the session began.
+    pub connected: bool,
     /// What the last tick computed.
     pub out: ExternalCommand,
 }
@@ -55,6 +57,7 @@ impl ExternalPlant {
             measured_wrench: None,
             seq: 0,
             hold: false,
+            connected: false,
             out: ExternalCommand::default(),
         }
     }
