@@ -52,6 +52,16 @@ async fn wait_state(s: &SessionHandle, ok: impl Fn(&Value) -> bool) -> anyhow::R
     }
 }
 
+/// The kinds of a session state's faults, oldest first.
+fn fault_kinds(st: &Value) -> Vec<String> {
+    st["faults"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|f| f["kind"].as_str().map(String::from))
+        .collect()
+}
+
 #[derive(serde::Deserialize)]
 struct Sample {
     q: Vec<f64>,
@@ -234,13 +244,8 @@ async fn bad_datagrams_are_counted_and_a_silent_client_gets_hold_then_recovers()
     // The client has stopped: after 50 ms the session holds, with a fault event.
     let st = wait_state(&s, |st| st["bridge"]["hold"] == true).await?;
     assert_eq!(st["bridge"]["timeouts"], 1);
-    let kinds: Vec<&str> = st["faults"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .filter_map(|f| f["kind"].as_str())
-        .collect();
-    assert!(kinds.contains(&"bridge_timeout"), "{kinds:?}");
+    let kinds = fault_kinds(&st);
+    assert!(kinds.iter().any(|k| k == "bridge_timeout"), "{kinds:?}");
     // States resume (a restarted client on a new port, with its token): the hold ends.
     let a = addr.clone();
     let cmd = tokio::task::spawn_blocking(move || {
@@ -250,13 +255,12 @@ async fn bad_datagrams_are_counted_and_a_silent_client_gets_hold_then_recovers()
     .await??;
     assert!(!cmd.hold());
     let st = wait_state(&s, |st| st["bridge"]["hold"] == false).await?;
-    let kinds: Vec<&str> = st["faults"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .filter_map(|f| f["kind"].as_str())
-        .collect();
-    assert_eq!(kinds.last(), Some(&"bridge_resumed"), "{kinds:?}");
+    let kinds = fault_kinds(&st);
+    assert_eq!(
+        kinds.last().map(String::as_str),
+        Some("bridge_resumed"),
+        "{kinds:?}"
+    );
     srv.stop().await?;
     Ok(())
 }

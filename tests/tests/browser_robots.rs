@@ -31,6 +31,35 @@ async fn status(page: &Page) -> anyhow::Result<Value> {
     page.eval("window.vguideStatus || null").await
 }
 
+/// Waits until the viewer is connected and draws the robot's meshes (at least
+/// `min_triangles`), then one more second; the viewer's status then. The page's console is
+/// printed if it never does.
+async fn wait_for_meshes(page: &Page, min_triangles: usize) -> anyhow::Result<Value> {
+    let st = page
+        .wait_for(
+            &format!(
+                "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 10 \
+                 && vguideStatus.robot_mesh_triangles > {min_triangles}"
+            ),
+            Duration::from_secs(90),
+        )
+        .await;
+    if st.is_err() {
+        eprintln!("console: {}", page.console());
+    }
+    st?;
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    status(page).await
+}
+
+/// The robot's base, link origins and tool on screen (`vguideStatus.robot_px`), CSS px.
+fn robot_px(st: &Value) -> Vec<[f64; 2]> {
+    st["robot_px"]
+        .as_array()
+        .map(|a| a.iter().map(vguide_tests::arr::<2>).collect())
+        .unwrap_or_default()
+}
+
 /// A test server with the viewer bundle and, besides the built-in UR5e, one
 /// example-robot-data robot `NAME=PATH` (`path_in_package` inside the unpacked package), on
 /// a fresh database.
@@ -201,19 +230,7 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
     let skeleton = page.screenshot().await?;
     page.close().await?;
     let page = browser.page(&base, 1280, 800).await?;
-    let st = page
-        .wait_for(
-            "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 10 \
-             && vguideStatus.robot_mesh_triangles > 100000",
-            Duration::from_secs(90),
-        )
-        .await;
-    if st.is_err() {
-        eprintln!("console: {}", page.console());
-    }
-    st?;
-    tokio::time::sleep(Duration::from_secs(1)).await;
-    let st = status(&page).await?;
+    let st = wait_for_meshes(&page, 100_000).await?;
     eprintln!(
         "BROWSER panda: {} mesh triangles, {} triangles drawn, frame cost {:.1} ms",
         st["robot_mesh_triangles"],
@@ -221,10 +238,7 @@ async fn the_panda_is_drawn_with_its_meshes() -> anyhow::Result<()> {
         st["frame_cost_ms"].as_f64().unwrap_or(f64::NAN)
     );
     let meshes = page.screenshot().await?;
-    let robot_px: Vec<[f64; 2]> = st["robot_px"]
-        .as_array()
-        .map(|a| a.iter().map(vguide_tests::arr::<2>).collect())
-        .unwrap_or_default();
+    let robot_px = robot_px(&st);
     assert_eq!(
         robot_px.len(),
         9,
@@ -320,23 +334,8 @@ async fn a_ur10_is_taught_and_edited_in_the_browser() -> anyhow::Result<()> {
             800,
         )
         .await?;
-    let st = page
-        .wait_for(
-            "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 10 \
-             && vguideStatus.robot_mesh_triangles > 1000",
-            Duration::from_secs(90),
-        )
-        .await;
-    if st.is_err() {
-        eprintln!("console: {}", page.console());
-    }
-    st?;
-    tokio::time::sleep(Duration::from_secs(1)).await;
-    let st = status(&page).await?;
-    let robot_px: Vec<[f64; 2]> = st["robot_px"]
-        .as_array()
-        .map(|a| a.iter().map(vguide_tests::arr::<2>).collect())
-        .unwrap_or_default();
+    let st = wait_for_meshes(&page, 1000).await?;
+    let robot_px = robot_px(&st);
     eprintln!(
         "BROWSER ur10: {} mesh triangles, robot at {robot_px:.0?} px",
         st["robot_mesh_triangles"]
