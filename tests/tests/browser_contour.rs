@@ -279,11 +279,9 @@ fn line(m: &Value) -> String {
     )
 }
 
-// About 10 minutes on 2 cores (software-rendered frames): run by `cargo xtask test --full`
-// (or `cargo test -p vguide-tests --test browser_contour -- --include-ignored`), not by CI's
-// `cargo xtask test`, which must stay under 45 minutes from a cold clone.
+// About 6 minutes on 2 cores (software-rendered frames, 11 key points placed and oriented by
+// hand); part of `cargo xtask test`.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "slow (~10 min): cargo xtask test --full"]
 async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
     let (srv, _dir) = viewer_server().await?;
     let api = srv.api();
@@ -389,10 +387,14 @@ async fn a_person_teaches_the_contour_in_the_browser() -> anyhow::Result<()> {
         "CONTOUR after release: {:.2} mm off the path's height",
         num(&st, "reference_dz_mm")
     );
-    // Every 5th reference sample (25 mm of path) and the last one.
-    let mut targets: Vec<usize> = (0..refs.len()).step_by(5).collect();
-    if targets.last() != Some(&(refs.len() - 1)) {
-        targets.push(refs.len() - 1);
+    // Every 10th reference sample (50 mm of path) and the last one: 11 key points, about as
+    // many as a person places on a 0.5 m contour.
+    let mut targets: Vec<usize> = (0..refs.len()).step_by(10).collect();
+    // (the end replaces a last target closer than half a spacing to it).
+    let end = refs.len() - 1;
+    match targets.last_mut() {
+        Some(last) if end - *last < 5 => *last = end,
+        _ => targets.push(end),
     }
     at = grab_tool(&page, CTRL).await?;
     assert_eq!(status(&page).await?["hand_constraint"], "horizontal");

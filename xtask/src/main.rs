@@ -36,7 +36,7 @@ fn main() -> Result<()> {
                  clippy, wasm32 check, dependency-boundary check, docs, the viewer\n              \
                  bundle and all tests (browser tests included; the API, teaching,\n              \
                  storage and durability suites on SQLite and on a throwaway Postgres);\n              \
-                 --full also runs the slow ones (the ~10 min browser contour task)\n  \
+                 --full also runs the tests marked #[ignore] (none at the moment)\n  \
                  build-web   build the WASM viewer into web/dist/\n  \
                  robot-data  fetch and unpack example-robot-data 6.0.0 (Panda, UR) into\n              \
                  target/robot-data/ (docs/robots.md) and print its package root"
@@ -189,7 +189,7 @@ fn ensure_postgresql() -> Result<()> {
 }
 
 fn test(args: &[String]) -> Result<()> {
-    // `--full` also runs the tests marked slow (`#[ignore]`: the ~10 min browser contour).
+    // `--full` also runs the tests marked `#[ignore]` (slow ones; none at the moment).
     let full = args.iter().any(|a| a == "--full");
     if let Some(a) = args.iter().find(|a| *a != "--full") {
         bail!("unknown argument `{a}` to `cargo xtask test` (only --full)");
