@@ -56,7 +56,12 @@ pub async fn serve(
     }
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let summaries = tokio::spawn(state.persistence.clone().run(stop_rx.clone()));
-    let expiry = tokio::spawn(state.persistence.clone().run_expiry(stop_rx));
+    let expiry = tokio::spawn(state.persistence.clone().run_expiry(stop_rx.clone()));
+    // Announced before the first request, so placement elsewhere sees this instance at once.
+    if let Err(e) = state.cluster.heartbeat().await {
+        tracing::warn!(error = %e, "cannot announce this instance yet");
+    }
+    let cluster = tokio::spawn(state.cluster.clone().run(stop_rx));
     let router = app(state.clone());
     // No TCP_NODELAY, on purpose: measured with the server soak (32 sessions, 200 WS viewers
     // on loopback), it cut the frame latency p99 from 27 ms to 3–5 ms but raised the missed
@@ -70,7 +75,7 @@ pub async fn serve(
     // Let a pass in flight finish (not abort it): its lease renewal must land before the
     // release below, or the next server would find the sessions still leased.
     let _ = stop_tx.send(true);
-    for task in [summaries, expiry] {
+    for task in [summaries, expiry, cluster] {
         if let Err(e) = task.await {
             tracing::error!(error = %e, "a session background task failed");
         }

@@ -606,6 +606,10 @@ pub struct CreateSession {
     /// External plants: no state for this long gives `hold` commands (default 20, 1 ‥ 1000).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bridge_timeout_ms: Option<u32>,
+    /// Several servers on one store (docs/cluster.md): the id of the instance to run the
+    /// session on (`GET /api/v1/instances`); the least loaded live one if absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instance: Option<String>,
 }
 
 /// `POST /api/v1/sessions` response.
@@ -619,6 +623,13 @@ pub struct SessionCreated {
     /// External plants: the bridge endpoint and its token (returned once).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bridge: Option<BridgeEndpoint>,
+    /// The session's WebSocket on the instance that runs it
+    /// (`ws://HOST:PORT/api/v1/sessions/ID/ws`).
+    #[serde(default)]
+    pub ws_url: String,
+    /// Id of the instance that runs it.
+    #[serde(default)]
+    pub instance: String,
 }
 
 /// `POST …/step`.
@@ -743,9 +754,31 @@ pub struct SessionInfo {
     pub mode: Mode,
     /// The session's guide version, if any.
     pub guide: Option<GuideRef>,
+    /// Ticks run (for a session on another instance: as of its last summary, ≤ 1 s old).
     pub tick: u64,
     /// The session's scenario (`GET /api/v1/scenarios/{name}`), if any.
     pub scenario: Option<String>,
+    /// Id of the instance that runs the session (docs/cluster.md).
+    #[serde(default)]
+    pub instance: String,
+    /// The session's WebSocket on that instance: where a viewer connects.
+    #[serde(default)]
+    pub ws_url: String,
+}
+
+/// One row of `GET /api/v1/instances`: a live server of the cluster.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct InstanceInfo {
+    /// `--instance-id` (default: its advertised URL).
+    pub id: String,
+    /// Its public base URL (`--advertise-url`).
+    pub url: String,
+    /// Live sessions it runs (as of its last heartbeat, ≤ 1 s old; exact for the instance
+    /// that answers).
+    pub sessions: u32,
+    /// Whether it is the instance that answered.
+    pub this: bool,
 }
 
 /// The body of every REST error: `{ "error": { "code", "message", "details"? } }`, as far as

@@ -1,11 +1,13 @@
 //! The `Storage` trait against both backends (docs/architecture.md §9), below the API:
 //! concurrent appenders (8 and 32, on one pool and on two, as two instances would be), session
-//! summaries, and — on Postgres — the store going down and coming back (`Unavailable`).
+//! summaries, instance rows, and — on Postgres — version notifications across pools and the store
+//! going down and coming back (`Unavailable`).
 
 use std::f64::consts::FRAC_PI_2;
 use std::sync::Arc;
 use vguide_server::storage::{
-    self, NewVersion, SessionRow, Storage, StorageError, now_unix_ms, token_sha256,
+    self, InstanceRow, NewVersion, SessionRow, Storage, StorageError, VersionEvent, now_unix_ms,
+    token_sha256,
 };
 use vguide_shared::protocol::{Change, ClockKind, Gains, Mode};
 use vguide_shared::{GuideSpec, KeyPoint, Parameterization};
@@ -45,9 +47,97 @@ fn created() -> NewVersion {
 backend_tests!(
     concurrent_appenders_on_one_pool,
     concurrent_appenders_on_two_pools,
+    instances_round_trip,
     session_summaries,
     versions_round_trip,
 );
+
+/// Instance rows (docs/cluster.md): upsert replaces, list is ordered by id, delete forgets.
+async fn instances_round_trip(backend: Backend) -> anyhow::Result<()> {
+    let db = fresh_database(backend).await?;
+    let store = storage::open(&db.url).await?;
+    assert!(store.list_instances().await?.is_empty());
+    let now = now_unix_ms();
+    let mut b = InstanceRow {
+        id: "b".into(),
+        url: "http://127.0.0.1:8082".into(),
+        sessions: 3,
+        lease_until_unix_ms: now + 5000,
+        updated_at_unix_ms: now,
+    };
+    let a = InstanceRow {
+        id: "a".into(),
+        url: "http://127.0.0.1:8081".into(),
+        sessions: 0,
+        ..b.clone()
+    };
+    store.upsert_instance(&b).await?;
+    store.upsert_instance(&a).await?;
+    assert_eq!(store.list_instances().await?, vec![a.clone(), b.clone()]);
+    b.sessions = 64;
+    b.url = "http://10.0.0.2:8080".into();
+    b.lease_until_unix_ms += 1000;
+    store.upsert_instance(&b).await?;
+    assert_eq!(store.list_instances().await?, vec![a.clone(), b.clone()]);
+    store.delete_instance("a").await?;
+    assert_eq!(store.list_instances().await?, vec![b]);
+    // SQLite has no cross-instance notifications; Postgres has (tested below).
+    assert_eq!(
+        store.version_events().is_some(),
+        backend == Backend::Postgres
+    );
+    store.close().await?;
+    Ok(())
+}
+
+/// The next version event, within 10 s.
+async fn next(events: &mut tokio::sync::mpsc::Receiver<VersionEvent>) -> Option<VersionEvent> {
+    tokio::time::timeout(std::time::Duration::from_secs(10), events.recv())
+        .await
+        .ok()
+        .flatten()
+}
+
+/// Postgres `LISTEN/NOTIFY` (docs/cluster.md): a version appended through one pool reaches a
+/// listener on another pool as `Committed { id, version }`, once committed; a conflict (nothing
+/// committed) sends nothing; after the server restarts the listener says `Resync`.
+#[tokio::test]
+async fn postgres_version_events_reach_other_instances() -> anyhow::Result<()> {
+    let cluster = tokio::task::spawn_blocking(|| pg::PgCluster::start(pg::TEST_SETTINGS)).await??;
+    let url = cluster.create_database()?;
+    let writer = storage::open(&url).await?;
+    let listener = storage::open(&url).await?;
+    let mut events = listener.version_events().expect("postgres notifies");
+    let id = writer.create_guide("watched", created()).await?.id;
+    // The LISTEN is issued by a background task: give it a moment.
+    tokio::time::sleep(std::time::Duration::from_millis(500)).await;
+    writer.append_version(id, 1, version(0.01)).await?;
+    assert_eq!(
+        next(&mut events).await,
+        Some(VersionEvent::Committed { id, version: 2 })
+    );
+    assert!(matches!(
+        writer.append_version(id, 1, version(0.02)).await,
+        Err(StorageError::Conflict { .. })
+    ));
+    writer.append_version(id, 2, version(0.03)).await?;
+    assert_eq!(
+        next(&mut events).await,
+        Some(VersionEvent::Committed { id, version: 3 })
+    );
+    // The store restarts: notifications sent meanwhile are lost, so the listener resyncs.
+    cluster.stop_server()?;
+    cluster.start_server()?;
+    assert_eq!(next(&mut events).await, Some(VersionEvent::Resync));
+    writer.append_version(id, 3, version(0.04)).await?;
+    assert_eq!(
+        next(&mut events).await,
+        Some(VersionEvent::Committed { id, version: 4 })
+    );
+    writer.close().await?;
+    listener.close().await?;
+    Ok(())
+}
 
 /// `writers` tasks append onto the same base at once, `rounds` times: each round exactly one
 /// wins and every other gets `Conflict` naming the new latest version; nothing else fails.
@@ -198,6 +288,7 @@ fn row(id: &str) -> SessionRow {
         owner_url: None,
         lease_until_unix_ms: None,
         updated_at_unix_ms: now_unix_ms(),
+        tick: 0,
     }
 }
 
@@ -224,6 +315,7 @@ async fn session_summaries(backend: Backend) -> anyhow::Result<()> {
         owner: Some("instance-1".into()),
         owner_url: Some("http://127.0.0.1:8081".into()),
         lease_until_unix_ms: Some(now_unix_ms() + 5000),
+        tick: 123_456_789_012,
         ..row("b")
     };
     store.upsert_session(&b).await?;

@@ -15,7 +15,9 @@ use std::path::Path;
 use tower_http::services::{ServeDir, ServeFile};
 use utoipa::OpenApi;
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
-use vguide_shared::protocol::{RobotDescription, RobotInfo, Scenario, ScenarioSummary};
+use vguide_shared::protocol::{
+    InstanceInfo, RobotDescription, RobotInfo, Scenario, ScenarioSummary,
+};
 
 /// The OpenAPI 3.1 document, generated from the handlers and types.
 #[derive(OpenApi)]
@@ -35,6 +37,7 @@ use vguide_shared::protocol::{RobotDescription, RobotInfo, Scenario, ScenarioSum
         super::guides::refine, super::guides::refine_orientation, super::guides::revert,
         super::guides::samples, super::guides::metrics,
         super::sessions::create_session, super::sessions::list_sessions, super::sessions::get_session,
+        super::sessions::session_info, instances,
         super::sessions::delete_session, super::sessions::step, super::sessions::set_mode,
         super::sessions::set_guide, super::sessions::set_operator, super::sessions::set_gains,
         super::sessions::reset, super::teach::record, super::teach::finish, super::teach::cancel, super::teach::stop_sampling,
@@ -73,6 +76,7 @@ impl utoipa::Modify for Security {
 pub fn api_routes() -> Router<AppState> {
     Router::new()
         .route("/openapi.json", get(openapi))
+        .route("/instances", get(instances))
         .route("/docs", get(docs))
         .route("/robot", get(robot))
         .route("/robots", get(robots))
@@ -229,6 +233,24 @@ pub async fn healthz(State(state): State<AppState>) -> Json<serde_json::Value> {
         "uptime_s": state.started.elapsed().as_secs_f64(),
         "rt_workers": state.sessions.worker_loads(),
     }))
+}
+
+/// The live instances of the cluster (docs/cluster.md): this one first, then every other
+/// instance on the store whose lease has not ended.
+#[utoipa::path(get, path = "/api/v1/instances", tag = "meta", responses((status = 200, body = Vec<InstanceInfo>)))]
+pub async fn instances(State(state): State<AppState>) -> Json<Vec<InstanceInfo>> {
+    let rows = state.cluster.live_instances();
+    Json(
+        rows.into_iter()
+            .enumerate()
+            .map(|(i, r)| InstanceInfo {
+                id: r.id,
+                url: r.url,
+                sessions: r.sessions,
+                this: i == 0,
+            })
+            .collect(),
+    )
 }
 
 /// Prometheus text exposition.

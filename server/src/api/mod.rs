@@ -5,6 +5,7 @@
 
 pub mod error;
 pub mod extract;
+pub mod forward;
 pub mod guides;
 pub mod host;
 pub mod meta;
@@ -20,7 +21,7 @@ use crate::guides::Guides;
 use crate::metrics::Metrics;
 use crate::robot::catalogue::Robots;
 use crate::scenario::Scenarios;
-use crate::session::{Instance, Persistence, SessionManager};
+use crate::session::{Cluster, Instance, Persistence, SessionManager};
 use crate::storage::Storage;
 use crate::teaching::Teaching;
 use axum::Router;
@@ -39,6 +40,10 @@ pub struct AppInner {
     pub guides: Arc<Guides>,
     /// The session summaries in the store (restart and takeover).
     pub persistence: Arc<Persistence>,
+    /// The other instances on the store: placement, forwarding, guide edits made elsewhere.
+    pub cluster: Arc<Cluster>,
+    /// HTTP client for forwarding to other instances ([`forward`]).
+    pub http: reqwest::Client,
     pub teaching: Teaching,
     /// The server's robots (`--robot`); the first is the default.
     pub robots: Robots,
@@ -74,6 +79,12 @@ impl AppInner {
         ));
         let scenarios = Scenarios::builtin(&robots.default_robot().model);
         let known_hosts = host::known_names(Some(&instance.url), &config.allowed_origins);
+        let cluster = Arc::new(Cluster::new(
+            storage.clone(),
+            sessions.clone(),
+            guides.clone(),
+            instance.clone(),
+        ));
         let persistence = Arc::new(Persistence::new(
             storage.clone(),
             sessions.clone(),
@@ -86,6 +97,8 @@ impl AppInner {
         Ok(Arc::new(Self {
             scenarios,
             persistence,
+            cluster,
+            http: forward::client(),
             teaching: Teaching::new(guides.clone(), storage.clone()),
             guides,
             robots,
@@ -120,11 +133,18 @@ async fn track(State(state): State<AppState>, req: Request, next: Next) -> Respo
 pub fn app(state: AppState) -> Router {
     // `route_layer`: the middleware then sees the matched route template (`MatchedPath`).
     let tracked = || middleware::from_fn_with_state(state.clone(), track);
-    let api = Router::new()
-        .merge(guides::routes())
+    // Session routes answer for sessions on other instances too (docs/cluster.md).
+    let session_routes = Router::new()
         .merge(sessions::routes())
         .merge(teach::routes())
         .merge(ws::routes())
+        .route_layer(middleware::from_fn_with_state(
+            state.clone(),
+            forward::to_owner,
+        ));
+    let api = Router::new()
+        .merge(guides::routes())
+        .merge(session_routes)
         .merge(meta::api_routes())
         .route_layer(tracked())
         .fallback(|| async { ApiError::not_found("no such API route") })

@@ -9,7 +9,8 @@ use super::extract::{ApiJson, ApiPath, Operator, OptionalJson};
 use crate::control::OperatorAction;
 use crate::rt::Command;
 use crate::session::{
-    ExternalSpec, Identity, NewSession, SessionError, check_configuration, operator_action,
+    ExternalSpec, Identity, NewSession, Placement, SessionError, check_configuration,
+    operator_action,
 };
 use axum::Json;
 use axum::Router;
@@ -18,14 +19,15 @@ use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post, put};
 use vguide_shared::protocol::{
-    AttachGuide, BridgeEndpoint, CreateSession, Gains, ModeRequest, OperatorInput, PlantKind,
-    ResetRequest, SessionCreated, SessionInfo, SessionState, StepRequest,
+    AttachGuide, BridgeEndpoint, CreateSession, Gains, GuideRef, ModeRequest, OperatorInput,
+    PlantKind, ResetRequest, SessionCreated, SessionInfo, SessionState, StepRequest,
 };
 
 pub fn routes() -> Router<AppState> {
     Router::new()
         .route("/sessions", post(create_session).get(list_sessions))
         .route("/sessions/{id}", get(get_session).delete(delete_session))
+        .route("/sessions/{id}/info", get(session_info))
         .route("/sessions/{id}/step", post(step))
         .route("/sessions/{id}/mode", put(set_mode))
         .route("/sessions/{id}/guide", put(set_guide))
@@ -44,6 +46,41 @@ pub async fn create_session(
     headers: axum::http::HeaderMap,
     ApiJson(req): ApiJson<CreateSession>,
 ) -> Result<Response, ApiError> {
+    // docs/cluster.md "Placement": the least loaded live instance (or the one asked) runs it.
+    if !headers.contains_key(super::forward::FORWARDED_BY) {
+        let placement = state
+            .cluster
+            .place(req.instance.as_deref())
+            .map_err(|e| ApiError::field("instance", e.to_string()))?;
+        if let Placement::On(to) = placement {
+            let body = serde_json::to_vec(&req).map_err(|e| ApiError::internal(e.to_string()))?;
+            let target = super::forward::Target {
+                id: &to.id,
+                url: &to.url,
+            };
+            let mut headers = headers.clone();
+            headers.insert(
+                header::CONTENT_TYPE,
+                header::HeaderValue::from_static("application/json"),
+            );
+            return super::forward::send(
+                &state,
+                target,
+                axum::http::Method::POST,
+                "/api/v1/sessions",
+                &headers,
+                body.into(),
+            )
+            .await;
+        }
+    } else if let Some(id) = &req.instance
+        && *id != state.cluster.instance().id
+    {
+        return Err(ApiError::field(
+            "instance",
+            format!("this is instance {}, not {id}", state.cluster.instance().id),
+        ));
+    }
     // docs/architecture.md §11: with `--api-token`, only a session created with it may write
     // guides; a wrong token is refused, none makes a session that teaches without writing.
     let bearer = super::extract::bearer(&headers);
@@ -111,7 +148,10 @@ pub async fn create_session(
         state.sessions.remove(&s.id);
         return Err(e.into());
     }
+    let here = state.cluster.instance();
     let body = SessionCreated {
+        ws_url: crate::session::ws_url(&here.url, &s.id),
+        instance: here.id.clone(),
         id: s.id.clone(),
         operator_token,
         state: s.state(&s.snapshot()),
@@ -170,22 +210,71 @@ fn external_spec(req: &CreateSession) -> Result<Option<(ExternalSpec, String)>, 
     )))
 }
 
-/// List sessions.
-#[utoipa::path(get, path = "/api/v1/sessions", tag = "sessions", responses((status = 200, body = Vec<SessionInfo>)))]
-pub async fn list_sessions(State(state): State<AppState>) -> Json<Vec<SessionInfo>> {
-    let sessions = state.sessions.list();
-    let rows = sessions.iter().map(|s| {
-        let snap = s.snapshot();
-        SessionInfo {
-            id: s.id.clone(),
-            clock: s.clock,
-            mode: snap.mode,
-            guide: snap.guide,
-            tick: snap.tick,
-            scenario: s.scenario.as_ref().map(|sc| sc.name.clone()),
+/// List the sessions of the cluster: this instance's, and those other live instances run
+/// (from their summaries, ≤ 1 s old; docs/cluster.md).
+#[utoipa::path(get, path = "/api/v1/sessions", tag = "sessions", responses((status = 200, body = Vec<SessionInfo>),
+    (status = 503, body = ErrorBody, description = "The store is unreachable (only this instance's sessions could be listed)")))]
+pub async fn list_sessions(
+    State(state): State<AppState>,
+) -> Result<Json<Vec<SessionInfo>>, ApiError> {
+    let mut rows: Vec<SessionInfo> = state
+        .sessions
+        .list()
+        .iter()
+        .map(|s| local_info(&state, s))
+        .collect();
+    for r in state.cluster.remote_sessions().await? {
+        if rows.iter().any(|l| l.id == r.id) {
+            continue;
         }
-    });
-    Json(rows.collect())
+        rows.push(remote_info(r));
+    }
+    rows.sort_by(|a, b| a.id.cmp(&b.id));
+    Ok(Json(rows))
+}
+
+fn local_info(state: &AppState, s: &crate::session::Session) -> SessionInfo {
+    let snap = s.snapshot();
+    let here = state.cluster.instance();
+    SessionInfo {
+        id: s.id.clone(),
+        clock: s.clock,
+        mode: snap.mode,
+        guide: snap.guide,
+        tick: snap.tick,
+        scenario: s.scenario.as_ref().map(|sc| sc.name.clone()),
+        ws_url: crate::session::ws_url(&here.url, &s.id),
+        instance: here.id.clone(),
+    }
+}
+
+fn remote_info(r: crate::storage::SessionRow) -> SessionInfo {
+    let url = r.owner_url.clone().unwrap_or_default();
+    SessionInfo {
+        ws_url: crate::session::ws_url(&url, &r.id),
+        instance: r.owner.unwrap_or_default(),
+        clock: r.clock,
+        mode: r.mode,
+        guide: r
+            .guide_id
+            .zip(r.guide_version)
+            .map(|(id, version)| GuideRef { id, version }),
+        tick: r.tick,
+        scenario: r.scenario,
+        id: r.id,
+    }
+}
+
+/// Where a session runs: its instance and the WebSocket URL a viewer connects to (forwarded
+/// to the owner when another instance runs it).
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/info", tag = "sessions", params(("id" = String, Path)),
+    responses((status = 200, body = SessionInfo), (status = 404, body = ErrorBody)))]
+pub async fn session_info(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<String>,
+) -> Result<Json<SessionInfo>, ApiError> {
+    let s = state.sessions.get(&id)?;
+    Ok(Json(local_info(&state, &s)))
 }
 
 /// The state snapshot (q, q̇, tool and VM poses, s_vm, forces, mode, timing statistics).

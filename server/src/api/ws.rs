@@ -52,7 +52,8 @@ fn check_rate(rate: f64) -> Result<f64, ApiError> {
     }
 }
 
-/// Browsers send `Origin`; it must be the server's own (`http(s)://<Host>`) or configured.
+/// Browsers send `Origin`; it must be the server's own (`http(s)://<Host>`), a live cluster
+/// instance's public URL, or configured.
 fn check_origin(state: &AppState, headers: &HeaderMap) -> Result<(), ApiError> {
     let Some(origin) = headers.get(header::ORIGIN).and_then(|v| v.to_str().ok()) else {
         return Ok(()); // not a browser
@@ -67,7 +68,8 @@ fn check_origin(state: &AppState, headers: &HeaderMap) -> Result<(), ApiError> {
         .allowed_origins
         .iter()
         .any(|o| o == "*" || o == origin);
-    if own.iter().any(|o| o == origin) || allowed {
+    // A viewer served by another live instance of the cluster (docs/cluster.md).
+    if own.iter().any(|o| o == origin) || allowed || state.cluster.is_cluster_origin(origin) {
         Ok(())
     } else {
         Err(ApiError::new(

@@ -2,12 +2,14 @@
 //! handle, the operator token, the attached guide version, the teaching state and the state
 //! frames. A session knows nothing of HTTP; its operations return [`SessionError`].
 
+mod cluster;
 mod error;
 mod manager;
 mod operator;
 mod persist;
 mod recording;
 
+pub use cluster::{Cluster, ClusterError, Placement, ws_url};
 pub use error::SessionError;
 pub use manager::{ExternalSpec, NewSession, SessionManager};
 pub use operator::{

@@ -57,7 +57,7 @@ pub enum RestoreError {
 }
 
 /// Waits for the next tick of `every`; `false` once `stop` is true (or its sender is gone).
-async fn next_period(
+pub(super) async fn next_period(
     every: &mut tokio::time::Interval,
     stop: &mut tokio::sync::watch::Receiver<bool>,
 ) -> bool {
@@ -150,6 +150,7 @@ impl Persistence {
             owner_url: Some(self.instance.url.clone()),
             lease_until_unix_ms: Some(lease_until_unix_ms),
             updated_at_unix_ms: now_ms,
+            tick: snap.tick,
         }
     }
 

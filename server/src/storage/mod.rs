@@ -3,6 +3,7 @@
 //! [`sqlite`] and [`postgres`]. [`open`] picks the backend from a database URL. No
 //! backend-specific SQL lives outside its module.
 
+mod notify;
 pub mod postgres;
 pub mod sqlite;
 
@@ -133,6 +134,42 @@ pub struct SessionRow {
     pub lease_until_unix_ms: Option<i64>,
     /// When this summary was taken, Unix time, ms.
     pub updated_at_unix_ms: i64,
+    /// The session's tick counter when the summary was taken (0 in older summaries).
+    pub tick: u64,
+}
+
+/// A running server as the store knows it (docs/cluster.md): announced every second with its
+/// public URL and how many sessions it runs, under a lease like a session's.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct InstanceRow {
+    /// `--instance-id` (default: the advertised URL).
+    pub id: String,
+    /// Public base URL (`--advertise-url`), e.g. `http://10.0.0.2:8080`.
+    pub url: String,
+    /// Live sessions it runs (its load, for placement).
+    pub sessions: u32,
+    /// End of its lease, Unix time, ms: past it, the instance is taken for dead.
+    pub lease_until_unix_ms: i64,
+    pub updated_at_unix_ms: i64,
+}
+
+/// Columns of `instances`, in the order both backends bind them.
+pub(crate) const INSTANCE_COLUMNS: &str =
+    "id, url, sessions, lease_until_unix_ms, updated_at_unix_ms";
+/// `ON CONFLICT (id) DO UPDATE SET …` of an instance row.
+pub(crate) const INSTANCE_UPDATE: &str = "url = excluded.url, sessions = excluded.sessions, \
+    lease_until_unix_ms = excluded.lease_until_unix_ms, \
+    updated_at_unix_ms = excluded.updated_at_unix_ms";
+
+/// What a store tells its instances about guide versions committed anywhere (Postgres
+/// `LISTEN/NOTIFY`, docs/cluster.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VersionEvent {
+    /// Version `version` of guide `id` was committed (by any instance).
+    Committed { id: i64, version: u32 },
+    /// The notification link was lost and is back: notifications may have been missed, so
+    /// re-read the latest version of every guide followed.
+    Resync,
 }
 
 impl SessionRow {
@@ -228,6 +265,18 @@ pub trait Storage: Send + Sync {
     fn delete_session<'a>(&'a self, id: &'a str) -> Fut<'a, bool>;
     /// A round trip to the store: `Unavailable` when it cannot be reached.
     fn ping(&self) -> Fut<'_, ()>;
+    /// Announces (or renews) an instance.
+    fn upsert_instance<'a>(&'a self, row: &'a InstanceRow) -> Fut<'a, ()>;
+    /// Every instance row, live or not (ordered by id).
+    fn list_instances(&self) -> Fut<'_, Vec<InstanceRow>>;
+    /// Forgets an instance (at its graceful shutdown).
+    fn delete_instance<'a>(&'a self, id: &'a str) -> Fut<'a, ()>;
+    /// Guide versions committed by any instance, as they are committed; `None` for a store
+    /// that only one instance uses (SQLite: the instance's own commits notify its sessions
+    /// directly). Called once per server.
+    fn version_events(&self) -> Option<tokio::sync::mpsc::Receiver<VersionEvent>> {
+        None
+    }
     /// Flushes and closes (SQLite checkpoints its WAL).
     fn close(&self) -> Fut<'_, ()>;
 }

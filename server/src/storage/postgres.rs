@@ -8,8 +8,9 @@
 //! that has no connection within [`ACQUIRE_TIMEOUT`] are [`StorageError::Unavailable`].
 
 use super::{
-    Fut, NewVersion, RecordingRow, SessionRow, Storage, StorageError, clock, clock_name, json,
-    kind_name, mode, param, parse, rfc3339, to_version, truncate_to_ms, version_number,
+    Fut, INSTANCE_COLUMNS, INSTANCE_UPDATE, InstanceRow, NewVersion, RecordingRow, SessionRow,
+    Storage, StorageError, VersionEvent, clock, clock_name, json, kind_name, mode, param, parse,
+    rfc3339, to_version, truncate_to_ms, version_number,
 };
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions, PgRow};
 use sqlx::{PgConnection, Row};
@@ -37,7 +38,7 @@ const VERSION_COLUMNS: &str = "g.id, g.name, v.version, v.key_points::text AS ke
 
 const SESSION_COLUMNS: &str = "id, token_sha256, clock, robot, scenario, mode, guide_id, \
     guide_version, follow_latest, q, gains, owner, owner_url, lease_until_unix_ms, \
-    updated_at_unix_ms";
+    updated_at_unix_ms, tick";
 
 fn version_row(r: &PgRow) -> Result<GuideVersion, StorageError> {
     Ok(GuideVersion {
@@ -77,6 +78,7 @@ fn session_row(r: &PgRow) -> Result<SessionRow, StorageError> {
         owner_url: r.try_get("owner_url")?,
         lease_until_unix_ms: r.try_get("lease_until_unix_ms")?,
         updated_at_unix_ms: r.try_get("updated_at_unix_ms")?,
+        tick: r.try_get::<i64, _>("tick")?.max(0) as u64,
     })
 }
 
@@ -128,14 +130,14 @@ async fn write_session(
 ) -> Result<bool, StorageError> {
     r.validate()?;
     let sql = format!(
-        "INSERT INTO sessions ({SESSION_COLUMNS}) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15) \
+        "INSERT INTO sessions ({SESSION_COLUMNS}) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16) \
          ON CONFLICT (id) DO UPDATE SET token_sha256 = excluded.token_sha256, \
          clock = excluded.clock, robot = excluded.robot, scenario = excluded.scenario, \
          mode = excluded.mode, guide_id = excluded.guide_id, \
          guide_version = excluded.guide_version, follow_latest = excluded.follow_latest, \
          q = excluded.q, gains = excluded.gains, owner = excluded.owner, \
          owner_url = excluded.owner_url, lease_until_unix_ms = excluded.lease_until_unix_ms, \
-         updated_at_unix_ms = excluded.updated_at_unix_ms{condition}"
+         updated_at_unix_ms = excluded.updated_at_unix_ms, tick = excluded.tick{condition}"
     );
     let gains = r.gains.as_ref().map(json).transpose()?;
     let done = sqlx::query(&sql)
@@ -155,6 +157,7 @@ async fn write_session(
         .bind(&r.owner_url)
         .bind(r.lease_until_unix_ms)
         .bind(r.updated_at_unix_ms)
+        .bind(i64::try_from(r.tick).unwrap_or(i64::MAX))
         .execute(pool)
         .await?;
     Ok(done.rows_affected() > 0)
@@ -267,6 +270,12 @@ impl Storage for PostgresStorage {
                 }
                 other => other?,
             };
+            // Delivered to every listening instance when (and only if) the commit lands.
+            sqlx::query("SELECT pg_notify($1, $2)")
+                .bind(super::notify::CHANNEL)
+                .bind(super::notify::payload(id, base + 1))
+                .execute(&mut *tx)
+                .await?;
             tx.commit().await?;
             Ok(to_version(id, name, base + 1, created_at, v))
         })
@@ -444,6 +453,60 @@ impl Storage for PostgresStorage {
             sqlx::query("SELECT 1").execute(&self.pool).await?;
             Ok(())
         })
+    }
+
+    fn upsert_instance<'a>(&'a self, r: &'a InstanceRow) -> Fut<'a, ()> {
+        call(async move {
+            sqlx::query(&format!(
+                "INSERT INTO instances ({INSTANCE_COLUMNS}) VALUES ($1, $2, $3, $4, $5) \
+                 ON CONFLICT (id) DO UPDATE SET {INSTANCE_UPDATE}"
+            ))
+            .bind(&r.id)
+            .bind(&r.url)
+            .bind(i32::try_from(r.sessions).unwrap_or(i32::MAX))
+            .bind(r.lease_until_unix_ms)
+            .bind(r.updated_at_unix_ms)
+            .execute(&self.pool)
+            .await?;
+            Ok(())
+        })
+    }
+
+    fn list_instances(&self) -> Fut<'_, Vec<InstanceRow>> {
+        call(async move {
+            let rows = sqlx::query(&format!(
+                "SELECT {INSTANCE_COLUMNS} FROM instances ORDER BY id"
+            ))
+            .fetch_all(&self.pool)
+            .await?;
+            rows.iter()
+                .map(|r| {
+                    Ok(InstanceRow {
+                        id: r.try_get("id")?,
+                        url: r.try_get("url")?,
+                        sessions: r.try_get::<i32, _>("sessions")?.max(0) as u32,
+                        lease_until_unix_ms: r.try_get("lease_until_unix_ms")?,
+                        updated_at_unix_ms: r.try_get("updated_at_unix_ms")?,
+                    })
+                })
+                .collect()
+        })
+    }
+
+    fn delete_instance<'a>(&'a self, id: &'a str) -> Fut<'a, ()> {
+        call(async move {
+            sqlx::query("DELETE FROM instances WHERE id = $1")
+                .bind(id)
+                .execute(&self.pool)
+                .await?;
+            Ok(())
+        })
+    }
+
+    fn version_events(&self) -> Option<tokio::sync::mpsc::Receiver<VersionEvent>> {
+        let (tx, rx) = tokio::sync::mpsc::channel(1024);
+        tokio::spawn(super::notify::listen(self.pool.clone(), tx));
+        Some(rx)
     }
 
     fn close(&self) -> Fut<'_, ()> {

@@ -4,8 +4,9 @@
 //! timeout instead of failing a read-then-write upgrade with "database is locked".
 
 use super::{
-    Fut, NewVersion, RecordingRow, SessionRow, Storage, StorageError, clock, clock_name, json,
-    kind_name, mode, now_rfc3339, param, parse, to_version, version_number,
+    Fut, INSTANCE_COLUMNS, INSTANCE_UPDATE, InstanceRow, NewVersion, RecordingRow, SessionRow,
+    Storage, StorageError, clock, clock_name, json, kind_name, mode, now_rfc3339, param, parse,
+    to_version, version_number,
 };
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{Row, SqlitePool};
@@ -42,7 +43,7 @@ fn version_row(r: &sqlx::sqlite::SqliteRow) -> Result<GuideVersion, StorageError
 
 const SESSION_COLUMNS: &str = "id, token_sha256, clock, robot, scenario, mode, guide_id, \
     guide_version, follow_latest, q, gains, owner, owner_url, lease_until_unix_ms, \
-    updated_at_unix_ms";
+    updated_at_unix_ms, tick";
 
 fn session_row(r: &sqlx::sqlite::SqliteRow) -> Result<SessionRow, StorageError> {
     Ok(SessionRow {
@@ -67,6 +68,7 @@ fn session_row(r: &sqlx::sqlite::SqliteRow) -> Result<SessionRow, StorageError> 
         owner_url: r.try_get("owner_url")?,
         lease_until_unix_ms: r.try_get("lease_until_unix_ms")?,
         updated_at_unix_ms: r.try_get("updated_at_unix_ms")?,
+        tick: r.try_get::<i64, _>("tick")?.max(0) as u64,
     })
 }
 
@@ -85,14 +87,14 @@ async fn write_session(
 ) -> Result<bool, StorageError> {
     r.validate()?;
     let sql = format!(
-        "INSERT INTO sessions ({SESSION_COLUMNS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) \
+        "INSERT INTO sessions ({SESSION_COLUMNS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) \
          ON CONFLICT (id) DO UPDATE SET token_sha256 = excluded.token_sha256, \
          clock = excluded.clock, robot = excluded.robot, scenario = excluded.scenario, \
          mode = excluded.mode, guide_id = excluded.guide_id, \
          guide_version = excluded.guide_version, follow_latest = excluded.follow_latest, \
          q = excluded.q, gains = excluded.gains, owner = excluded.owner, \
          owner_url = excluded.owner_url, lease_until_unix_ms = excluded.lease_until_unix_ms, \
-         updated_at_unix_ms = excluded.updated_at_unix_ms{condition}"
+         updated_at_unix_ms = excluded.updated_at_unix_ms, tick = excluded.tick{condition}"
     );
     let gains = r.gains.as_ref().map(json).transpose()?;
     let done = sqlx::query(&sql)
@@ -111,6 +113,7 @@ async fn write_session(
         .bind(&r.owner_url)
         .bind(r.lease_until_unix_ms)
         .bind(r.updated_at_unix_ms)
+        .bind(i64::try_from(r.tick).unwrap_or(i64::MAX))
         .execute(pool)
         .await?;
     Ok(done.rows_affected() > 0)
@@ -396,6 +399,54 @@ impl Storage for SqliteStorage {
     fn ping(&self) -> Fut<'_, ()> {
         Box::pin(async move {
             sqlx::query("SELECT 1").execute(&self.pool).await?;
+            Ok(())
+        })
+    }
+
+    fn upsert_instance<'a>(&'a self, r: &'a InstanceRow) -> Fut<'a, ()> {
+        Box::pin(async move {
+            sqlx::query(&format!(
+                "INSERT INTO instances ({INSTANCE_COLUMNS}) VALUES (?, ?, ?, ?, ?) \
+                 ON CONFLICT (id) DO UPDATE SET {INSTANCE_UPDATE}"
+            ))
+            .bind(&r.id)
+            .bind(&r.url)
+            .bind(i64::from(r.sessions))
+            .bind(r.lease_until_unix_ms)
+            .bind(r.updated_at_unix_ms)
+            .execute(&self.pool)
+            .await?;
+            Ok(())
+        })
+    }
+
+    fn list_instances(&self) -> Fut<'_, Vec<InstanceRow>> {
+        Box::pin(async move {
+            let rows = sqlx::query(&format!(
+                "SELECT {INSTANCE_COLUMNS} FROM instances ORDER BY id"
+            ))
+            .fetch_all(&self.pool)
+            .await?;
+            rows.iter()
+                .map(|r| {
+                    Ok(InstanceRow {
+                        id: r.try_get("id")?,
+                        url: r.try_get("url")?,
+                        sessions: r.try_get::<i64, _>("sessions")?.clamp(0, u32::MAX.into()) as u32,
+                        lease_until_unix_ms: r.try_get("lease_until_unix_ms")?,
+                        updated_at_unix_ms: r.try_get("updated_at_unix_ms")?,
+                    })
+                })
+                .collect()
+        })
+    }
+
+    fn delete_instance<'a>(&'a self, id: &'a str) -> Fut<'a, ()> {
+        Box::pin(async move {
+            sqlx::query("DELETE FROM instances WHERE id = ?")
+                .bind(id)
+                .execute(&self.pool)
+                .await?;
             Ok(())
         })
     }

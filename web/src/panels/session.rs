@@ -91,6 +91,8 @@ mod tests {
             guide: None,
             tick: 5,
             scenario: None,
+            instance: "http://127.0.0.1:8080".into(),
+            ws_url: "ws://127.0.0.1:8080/api/v1/sessions/0123456789abcdef/ws".into(),
         }];
         let mut h = Harness::new();
         let ui = |ui: &mut egui::Ui| show(ui, &sessions);

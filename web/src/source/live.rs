@@ -1,20 +1,39 @@
 //! The live session: its WebSocket (ewebsock), reconnecting every [`RECONNECT_S`] while down.
+//! Before each connection the source asks the page's server where the session runs
+//! (`GET /api/v1/sessions/{id}/info` → `ws_url`): with several servers on one store the
+//! session may run on another instance, or move to one after its instance died
+//! (docs/cluster.md). Without an answer it connects to the page's own server.
 
 use super::{DataSource, SourceEvent};
 use eframe::egui;
 use ewebsock::{WsEvent, WsMessage, WsSender};
 use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, mpsc};
-use vguide_shared::protocol::{ClientMessage, ServerMessage};
+use std::sync::{Arc, Mutex, mpsc};
+use vguide_shared::protocol::{ClientMessage, ServerMessage, SessionInfo};
+
+/// Where the next connection goes.
+enum Resolve {
+    /// Not asked yet for the next connection.
+    Idle,
+    /// `GET …/info` in flight.
+    Pending,
+    /// The WebSocket URL (without the query) to connect to.
+    Done(String),
+}
 
 /// Seconds between reconnection attempts.
 pub const RECONNECT_S: f64 = 1.0;
 
 /// The WebSocket of one session.
 pub struct LiveSource {
-    /// `ws(s)://…/api/v1/sessions/{id}/ws?rate_hz=…[&token=…]`.
-    url: String,
+    /// `?rate_hz=…[&token=…]`, appended to the session's WebSocket URL.
+    query: String,
+    /// `ws(s)://<page's server>/api/v1/sessions/{id}/ws`: where to go without an answer.
+    fallback_url: String,
+    /// `http(s)://<page's server>/api/v1/sessions/{id}/info`.
+    info_url: String,
+    resolve: Arc<Mutex<Resolve>>,
     ws: Option<(WsSender, mpsc::Receiver<WsEvent>)>,
     open: bool,
     next_attempt_s: f64,
@@ -35,12 +54,15 @@ impl LiveSource {
         ctx: egui::Context,
     ) -> Self {
         let ws_origin = origin.replacen("http", "ws", 1);
-        let mut url = format!("{ws_origin}/api/v1/sessions/{session}/ws?rate_hz={rate_hz}");
+        let mut query = format!("?rate_hz={rate_hz}");
         if let Some(t) = token {
-            url.push_str(&format!("&token={t}"));
+            query.push_str(&format!("&token={t}"));
         }
         Self {
-            url,
+            query,
+            fallback_url: format!("{ws_origin}/api/v1/sessions/{session}/ws"),
+            info_url: format!("{origin}/api/v1/sessions/{session}/info"),
+            resolve: Arc::new(Mutex::new(Resolve::Idle)),
             ws: None,
             open: false,
             next_attempt_s: 0.0,
@@ -49,11 +71,46 @@ impl LiveSource {
         }
     }
 
-    /// Opens the connection unless it is open or the last attempt was too recent.
+    /// Asks where the session runs; the answer (or the fallback) lands in `resolve`.
+    fn ask_where(&self) {
+        let slot = Arc::clone(&self.resolve);
+        let fallback = self.fallback_url.clone();
+        let ctx = self.ctx.clone();
+        let req = ehttp::Request::get(&self.info_url);
+        ehttp::fetch(req, move |r| {
+            let ws_url = r
+                .ok()
+                .filter(|resp| resp.status == 200)
+                .and_then(|resp| serde_json::from_slice::<SessionInfo>(&resp.bytes).ok())
+                .map(|info| info.ws_url)
+                .filter(|u| u.starts_with("ws://") || u.starts_with("wss://"))
+                .unwrap_or(fallback);
+            *slot.lock().unwrap_or_else(|p| p.into_inner()) = Resolve::Done(ws_url);
+            ctx.request_repaint();
+        });
+    }
+
+    /// Opens the connection unless it is open or the last attempt was too recent (asking
+    /// first where the session runs).
     fn ensure_connected(&mut self, now_s: f64) {
         if self.ws.is_some() || now_s < self.next_attempt_s {
             return;
         }
+        let url = {
+            let mut r = self.resolve.lock().unwrap_or_else(|p| p.into_inner());
+            match std::mem::replace(&mut *r, Resolve::Pending) {
+                Resolve::Idle => None,
+                Resolve::Pending => return,
+                Resolve::Done(base) => {
+                    *r = Resolve::Idle;
+                    Some(format!("{base}{}", self.query))
+                }
+            }
+        };
+        let Some(url) = url else {
+            self.ask_where();
+            return;
+        };
         self.next_attempt_s = now_s + RECONNECT_S;
         // State frames are drawn at the app's own pace; everything else (a new guide version,
         // a mode change, a fault, the connection itself) repaints at once.
@@ -69,7 +126,7 @@ impl LiveSource {
             }
             ControlFlow::Continue(())
         });
-        match ewebsock::ws_connect(self.url.clone(), Default::default(), on_event) {
+        match ewebsock::ws_connect(url, Default::default(), on_event) {
             Ok(sender) => self.ws = Some((sender, rx)),
             Err(e) => log::warn!("WebSocket connect failed: {e}"),
         }
