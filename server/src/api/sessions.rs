@@ -63,7 +63,7 @@ pub async fn create_session(
                 header::CONTENT_TYPE,
                 header::HeaderValue::from_static("application/json"),
             );
-            return super::forward::send(
+            let sent = super::forward::send(
                 &state,
                 target,
                 axum::http::Method::POST,
@@ -72,6 +72,14 @@ pub async fn create_session(
                 body.into(),
             )
             .await;
+            match sent {
+                // The instance chosen for its load died since its last heartbeat: run the
+                // session here instead (one asked for by name is not second-guessed).
+                Err(e) if e.code == "instance_unreachable" && req.instance.is_none() => {
+                    tracing::warn!(instance = %to.id, "placement target does not answer; creating here");
+                }
+                other => return other,
+            }
         }
     } else if let Some(id) = &req.instance
         && *id != state.cluster.instance().id
@@ -332,10 +340,13 @@ async fn command(
     request_body = ModeRequest, security(("operator_token" = [])),
     responses((status = 200, body = SessionState), (status = 422, body = ErrorBody)))]
 pub async fn set_mode(
+    State(state): State<AppState>,
     Operator(s): Operator,
     ApiJson(req): ApiJson<ModeRequest>,
 ) -> Result<Json<SessionState>, ApiError> {
-    command(&s, Command::SetMode(req.mode)).await
+    let reply = command(&s, Command::SetMode(req.mode)).await;
+    state.persistence.changed();
+    reply
 }
 
 /// Attach a guide version or hot-swap to another (`guide_id: null` detaches). Without
@@ -360,6 +371,7 @@ pub async fn set_guide(
         .attach(&s, guide, req.version.is_none())
         .await?;
     s.settle().await?;
+    state.persistence.changed();
     Ok(Json(s.current_state().await))
 }
 
@@ -387,11 +399,13 @@ pub async fn set_operator(
     request_body = Gains, security(("operator_token" = [])),
     responses((status = 200, body = SessionState), (status = 422, body = ErrorBody)))]
 pub async fn set_gains(
+    State(state): State<AppState>,
     Operator(s): Operator,
     ApiJson(gains): ApiJson<Gains>,
 ) -> Result<Json<SessionState>, ApiError> {
     gains.validate().map_err(|(f, m)| ApiError::field(f, m))?;
     s.set_gains(gains).await?;
+    state.persistence.changed();
     Ok(Json(s.current_state().await))
 }
 
@@ -400,6 +414,7 @@ pub async fn set_gains(
     request_body = ResetRequest, security(("operator_token" = [])),
     responses((status = 200, body = SessionState), (status = 422, body = ErrorBody)))]
 pub async fn reset(
+    State(state): State<AppState>,
     Operator(s): Operator,
     OptionalJson(req): OptionalJson<ResetRequest>,
 ) -> Result<Json<SessionState>, ApiError> {
@@ -414,5 +429,7 @@ pub async fn reset(
         None => s.start_q,
     };
     s.send(Command::SetOperator(OperatorAction::Released))?;
-    command(&s, Command::SetConfiguration(q)).await
+    let reply = command(&s, Command::SetConfiguration(q)).await;
+    state.persistence.changed();
+    reply
 }

@@ -45,6 +45,7 @@ pub async fn finish(
 ) -> Result<Response, ApiError> {
     let v = state.teaching.finish(&s, body).await?;
     s.settle().await?;
+    state.persistence.changed();
     Ok(created(&v))
 }
 

@@ -373,12 +373,19 @@ async fn handle(
             t.released(s).await
         }
         ClientMessage::StopSampling => t.stop_sampling(s).await.map(|_| ()),
-        ClientMessage::Mode { mode } => Ok(s.send(Command::SetMode(mode))?),
+        ClientMessage::Mode { mode } => {
+            // In effect before the summary is stored.
+            s.command(Command::SetMode(mode)).await?;
+            state.persistence.changed();
+            Ok(())
+        }
         ClientMessage::Record { request } => {
             t.record(s, request.unwrap_or_default()).await.map(|_| ())
         }
         ClientMessage::Finish { request } => {
-            t.finish(s, request.unwrap_or_default()).await.map(|_| ())
+            let done = t.finish(s, request.unwrap_or_default()).await.map(|_| ());
+            state.persistence.changed();
+            done
         }
         ClientMessage::Cancel => t.cancel(s).await,
         ClientMessage::Auth { .. } | ClientMessage::Rate { .. } => Ok(()),

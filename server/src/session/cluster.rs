@@ -12,6 +12,9 @@ use crate::guides::Guides;
 use crate::storage::{InstanceRow, SessionRow, Storage, StorageError, VersionEvent, now_unix_ms};
 use std::sync::{Arc, RwLock};
 
+/// An instance whose lease ended this long ago is removed from the store, ms.
+pub const FORGET_AFTER_MS: i64 = 10 * 60 * 1000;
+
 /// Where a new session runs.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Placement {
@@ -93,10 +96,15 @@ impl Cluster {
         let now = now_unix_ms();
         self.storage.upsert_instance(&self.own_row(now)).await?;
         let rows = self.storage.list_instances().await?;
-        let others = rows
-            .into_iter()
-            .filter(|r| r.id != self.instance.id)
-            .collect();
+        let mut others = Vec::new();
+        for r in rows.into_iter().filter(|r| r.id != self.instance.id) {
+            // Rows of instances killed long ago (a graceful stop removes its own row).
+            if r.lease_until_unix_ms < now - FORGET_AFTER_MS {
+                self.storage.delete_instance(&r.id).await?;
+            } else {
+                others.push(r);
+            }
+        }
         *self.others.write().unwrap_or_else(|p| p.into_inner()) = others;
         Ok(())
     }

@@ -96,6 +96,8 @@ pub struct Persistence {
     reported: std::sync::Mutex<HashSet<String>>,
     /// Whether the server has an API token (restored sessions then cannot write guides).
     api_token_set: bool,
+    /// Wakes [`Self::run`] for a renewal now ([`Self::changed`]).
+    wake: tokio::sync::Notify,
 }
 
 impl Persistence {
@@ -119,11 +121,19 @@ impl Persistence {
             writing: tokio::sync::Mutex::new(()),
             reported: std::sync::Mutex::new(HashSet::new()),
             api_token_set,
+            wake: tokio::sync::Notify::new(),
         }
     }
 
     pub fn instance(&self) -> &Instance {
         &self.instance
+    }
+
+    /// A session's summary changed (mode, guide, gains, configuration): store it now rather
+    /// than at the next period, so an instance that dies right after acknowledging the change
+    /// does not take it along (docs/cluster.md, "When an instance dies").
+    pub fn changed(&self) {
+        self.wake.notify_one();
     }
 
     /// The summary of a live session as this instance holds it, leased until
@@ -355,8 +365,11 @@ impl Persistence {
         let mut every = tokio::time::interval(SAVE_PERIOD);
         every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         loop {
-            if !next_period(&mut every, &mut stop).await {
-                return;
+            tokio::select! {
+                go = next_period(&mut every, &mut stop) => if !go {
+                    return;
+                },
+                _ = self.wake.notified() => {}
             }
             if self.renew_all().await.is_err() {
                 continue;
