@@ -8,6 +8,7 @@
 
 use super::AppState;
 use super::error::ApiError;
+use crate::session::Whereabouts;
 use crate::storage::SessionRow;
 use axum::extract::{OriginalUri, Request, State};
 use axum::http::{HeaderValue, StatusCode, header};
@@ -50,16 +51,35 @@ pub async fn to_owner(State(state): State<AppState>, req: Request, next: Next) -
     if state.sessions.get(id).is_ok() {
         return next.run(req).await;
     }
-    match state.cluster.remote_owner(id).await {
-        Ok(Some(row)) if path.ends_with("/ws") => elsewhere(&row),
-        Ok(Some(row)) => match forward(&state, &row, req).await {
+    match state.cluster.whereabouts(id).await {
+        Ok(Whereabouts::Remote(row)) if path.ends_with("/ws") => elsewhere(&row),
+        Ok(Whereabouts::Remote(row)) => match forward(&state, &row, req).await {
             Ok(r) => r,
             Err(e) => e.into_response(),
         },
-        // Not in the store, or being taken over: answered here (404 if unknown).
-        Ok(None) => next.run(req).await,
+        Ok(Whereabouts::Moving { retry_after_s }) => moving(id, retry_after_s),
+        // Not in the store: answered here (404).
+        Ok(Whereabouts::Unknown) => next.run(req).await,
         Err(e) => ApiError::from(e).into_response(),
     }
+}
+
+/// 503 with `Retry-After`: the session's instance just stopped and another restarts it.
+fn moving(id: &str, retry_after_s: u32) -> Response {
+    let mut r = ApiError::new(
+        StatusCode::SERVICE_UNAVAILABLE,
+        "session_moving",
+        format!(
+            "session {id} is moving: its instance stopped and another instance restarts it \
+             within seconds; retry"
+        ),
+    )
+    .with_details(json!({ "retry_after_s": retry_after_s }))
+    .into_response();
+    if let Ok(v) = HeaderValue::from_str(&retry_after_s.to_string()) {
+        r.headers_mut().insert(header::RETRY_AFTER, v);
+    }
+    r
 }
 
 /// 421: the WebSocket of a session on another instance.

@@ -116,6 +116,9 @@ enum Reply {
 }
 
 /// RFC 6455 §7.4.1 close codes.
+/// The session ended here (deleted, expired, taken over by another instance, or the server
+/// is stopping): the viewer reconnects where the session now runs, if anywhere.
+const CLOSE_GOING_AWAY: u16 = 1001;
 const CLOSE_PROTOCOL_ERROR: u16 = 1002;
 const CLOSE_INVALID_PAYLOAD: u16 = 1007;
 const CLOSE_POLICY_VIOLATION: u16 = 1008;
@@ -185,6 +188,11 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
         loop {
             tokio::select! {
                 _ = interval.tick() => {
+                    if ws_session.shared.stop_requested() {
+                        let reason = Utf8Bytes::from("the session ended on this server");
+                        let _ = sink.send(Message::Close(Some(CloseFrame { code: CLOSE_GOING_AWAY, reason }))).await;
+                        break;
+                    }
                     let snap = ws_session.snapshot();
                     if snap.sampling {
                         // Continuous samples into the recording, so viewers see it grow.

@@ -15,6 +15,22 @@ use std::sync::{Arc, RwLock};
 /// An instance whose lease ended this long ago is removed from the store, ms.
 pub const FORGET_AFTER_MS: i64 = 10 * 60 * 1000;
 
+/// How long after its owner's lease ended a session counts as moving (another instance
+/// restarts it within a restore period); later, a summary nobody restored is stuck (a robot or
+/// scenario no live instance has) and the session is reported unknown, ms.
+pub const MOVING_MS: i64 = 3_000;
+
+/// Where a session that does not run on this instance is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Whereabouts {
+    /// Another live instance runs it.
+    Remote(SessionRow),
+    /// Its owner's lease just ended: another instance is about to restart it.
+    Moving { retry_after_s: u32 },
+    /// Not in the store (or stuck there).
+    Unknown,
+}
+
 /// Where a new session runs.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Placement {
@@ -154,13 +170,20 @@ impl Cluster {
         })
     }
 
-    /// The summary of a session that another live instance runs (`None`: not in the store,
-    /// run here, or its owner's lease has ended — it is then being taken over).
-    pub async fn remote_owner(&self, session_id: &str) -> Result<Option<SessionRow>, StorageError> {
+    /// Where a session that does not run here is, as far as the store knows.
+    pub async fn whereabouts(&self, session_id: &str) -> Result<Whereabouts, StorageError> {
         let Some(row) = self.storage.session(session_id).await? else {
-            return Ok(None);
+            return Ok(Whereabouts::Unknown);
         };
-        Ok(self.is_remote(&row, now_unix_ms()).then_some(row))
+        let now = now_unix_ms();
+        if self.is_remote(&row, now) {
+            return Ok(Whereabouts::Remote(row));
+        }
+        let ended = row.lease_until_unix_ms.unwrap_or(i64::MIN);
+        if now.saturating_sub(ended) <= MOVING_MS {
+            return Ok(Whereabouts::Moving { retry_after_s: 1 });
+        }
+        Ok(Whereabouts::Unknown)
     }
 
     fn is_remote(&self, row: &SessionRow, now_ms: i64) -> bool {

@@ -9,7 +9,7 @@ mod operator;
 mod persist;
 mod recording;
 
-pub use cluster::{Cluster, ClusterError, Placement, ws_url};
+pub use cluster::{Cluster, ClusterError, Placement, Whereabouts, ws_url};
 pub use error::SessionError;
 pub use manager::{ExternalSpec, NewSession, SessionManager};
 pub use operator::{

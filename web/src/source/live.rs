@@ -1,8 +1,11 @@
 //! The live session: its WebSocket (ewebsock), reconnecting every [`RECONNECT_S`] while down.
 //! Before each connection the source asks the page's server where the session runs
-//! (`GET /api/v1/sessions/{id}/info` → `ws_url`): with several servers on one store the
-//! session may run on another instance, or move to one after its instance died
-//! (docs/cluster.md). Without an answer it connects to the page's own server.
+//! (`GET /api/v1/sessions/{id}/info`): with several servers on one store the session may run
+//! on another instance, or move to one after its instance died (docs/cluster.md). An answer
+//! forwarded from another instance (it carries `x-vguide-instance`) gives that instance's
+//! `ws_url`; otherwise the page's own server runs the session, and the source connects to the
+//! page's origin — the address the browser reached, which behind a proxy or a tunnel is not the
+//! server's advertised URL.
 
 use super::{DataSource, SourceEvent};
 use eframe::egui;
@@ -80,7 +83,9 @@ impl LiveSource {
         ehttp::fetch(req, move |r| {
             let ws_url = r
                 .ok()
-                .filter(|resp| resp.status == 200)
+                .filter(|resp| {
+                    resp.status == 200 && resp.headers.get("x-vguide-instance").is_some()
+                })
                 .and_then(|resp| serde_json::from_slice::<SessionInfo>(&resp.bytes).ok())
                 .map(|info| info.ws_url)
                 .filter(|u| u.starts_with("ws://") || u.starts_with("wss://"))
