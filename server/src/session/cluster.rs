@@ -24,7 +24,7 @@ pub const MOVING_MS: i64 = 3_000;
 #[derive(Clone, Debug, PartialEq)]
 pub enum Whereabouts {
     /// Another live instance runs it.
-    Remote(SessionRow),
+    Remote(Box<SessionRow>),
     /// Its owner's lease just ended: another instance is about to restart it.
     Moving { retry_after_s: u32 },
     /// Not in the store (or stuck there).
@@ -177,7 +177,7 @@ impl Cluster {
         };
         let now = now_unix_ms();
         if self.is_remote(&row, now) {
-            return Ok(Whereabouts::Remote(row));
+            return Ok(Whereabouts::Remote(Box::new(row)));
         }
         let ended = row.lease_until_unix_ms.unwrap_or(i64::MIN);
         if now.saturating_sub(ended) <= MOVING_MS {
