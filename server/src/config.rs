@@ -45,6 +45,19 @@ pub struct Config {
     /// can then edit and delete every guide).
     #[arg(long, env = "VGUIDE_INSECURE_NO_AUTH")]
     pub insecure_no_auth: bool,
+    /// A connection that has not sent a whole request head within this long (new, or idle
+    /// between keep-alive requests) is closed, s (docs/architecture.md §13).
+    #[arg(long, env = "VGUIDE_HEADER_TIMEOUT_S", default_value_t = 10)]
+    pub header_timeout_s: u64,
+    /// A request body not received within this long ends the request with 408, s.
+    #[arg(long, env = "VGUIDE_BODY_TIMEOUT_S", default_value_t = 30)]
+    pub body_timeout_s: u64,
+    /// Most open HTTP connections from one client address (more are closed at once).
+    #[arg(long, env = "VGUIDE_MAX_CONNECTIONS_PER_CLIENT", default_value_t = 256)]
+    pub max_connections_per_client: usize,
+    /// Most open HTTP connections in all (default: 90 % of the open-file limit).
+    #[arg(long, env = "VGUIDE_MAX_CONNECTIONS")]
+    pub max_connections: Option<usize>,
     /// Largest request body, bytes.
     #[arg(long, env = "VGUIDE_MAX_BODY_BYTES", default_value_t = 2 * 1024 * 1024)]
     pub max_body_bytes: usize,
@@ -110,6 +123,18 @@ impl Config {
         )
     }
 
+    /// The HTTP listener's limits.
+    pub fn net_limits(&self) -> crate::net::Limits {
+        crate::net::Limits {
+            header_timeout: std::time::Duration::from_secs(self.header_timeout_s.max(1)),
+            max_per_client: self.max_connections_per_client.max(1),
+            max_total: self
+                .max_connections
+                .unwrap_or_else(crate::net::default_max_total)
+                .max(1),
+        }
+    }
+
     /// This server as the store knows it, once it listens on `bound`.
     pub fn instance(&self, bound: SocketAddr) -> crate::session::Instance {
         let url = self
@@ -151,6 +176,10 @@ impl Config {
             api_token: None,
             insecure_no_auth: false,
             max_body_bytes: 2 * 1024 * 1024,
+            header_timeout_s: 10,
+            body_timeout_s: 30,
+            max_connections_per_client: 256,
+            max_connections: None,
             ws_max_messages_per_s: 200,
             allowed_origins: Vec::new(),
             advertise_url: None,

@@ -17,6 +17,7 @@ pub mod config;
 pub mod control;
 pub mod guides;
 pub mod metrics;
+pub mod net;
 pub mod robot;
 pub mod rt;
 mod rtprio;
@@ -68,10 +69,16 @@ pub async fn serve(
     // 1 kHz deadlines from 4–5 % to 6–21 % and the server's CPU by ~10 % (a TCP segment and
     // an ACK per frame). The control loop comes first; events are not delayed by Nagle in
     // the browser test either.
-    axum::serve(listener, router)
-        .with_graceful_shutdown(shutdown)
-        .await
-        .context("serving HTTP")?;
+    let limits = state.config.net_limits();
+    net::serve(
+        listener,
+        router,
+        limits,
+        state.metrics.refused.clone(),
+        shutdown,
+    )
+    .await
+    .context("serving HTTP")?;
     // Let a pass in flight finish (not abort it): its lease renewal must land before the
     // release below, or the next server would find the sessions still leased.
     let _ = stop_tx.send(true);

@@ -29,6 +29,8 @@ pub struct Metrics {
     pub ws_frames_sent: AtomicU64,
     pub ws_frames_skipped: AtomicU64,
     pub ws_messages_received: AtomicU64,
+    /// Connections the listener closed at a cap ([`crate::net`]).
+    pub refused: std::sync::Arc<crate::net::Refused>,
 }
 
 impl Metrics {
@@ -91,6 +93,12 @@ impl Metrics {
         );
         let _ = writeln!(out, "vguide_tick_duration_seconds_sum {sum_s}");
         let _ = writeln!(out, "vguide_tick_duration_seconds_count {cum}");
+        let _ = writeln!(
+            out,
+            "# HELP vguide_connections_refused_total Connections closed at a cap, by cap.\n# TYPE vguide_connections_refused_total counter\nvguide_connections_refused_total{{cap=\"per_client\"}} {}\nvguide_connections_refused_total{{cap=\"total\"}} {}",
+            self.refused.per_client.load(Ordering::Relaxed),
+            self.refused.total.load(Ordering::Relaxed)
+        );
         let _ = writeln!(
             out,
             "# HELP vguide_ws_clients Open WebSocket connections.\n# TYPE vguide_ws_clients gauge\nvguide_ws_clients {}",

@@ -52,6 +52,18 @@ impl FromRequestParts<AppState> for GuideWriter {
     }
 }
 
+/// Whether a body failed because it did not arrive in time (`RequestBodyTimeoutLayer`).
+fn timed_out(e: &BytesRejection) -> bool {
+    let mut source: Option<&(dyn std::error::Error + 'static)> = Some(e);
+    while let Some(err) = source {
+        if err.is::<tower_http::timeout::TimeoutError>() {
+            return true;
+        }
+        source = err.source();
+    }
+    false
+}
+
 /// JSON body extractor whose rejections are [`ApiError`]s: 415 without a JSON content type,
 /// 413 over the body limit, 400 for malformed JSON, 422 naming the field for a type error.
 pub struct ApiJson<T>(pub T);
@@ -76,6 +88,12 @@ async fn json_body<S: Send + Sync>(
                     StatusCode::PAYLOAD_TOO_LARGE,
                     "body_too_large",
                     e.body_text(),
+                )
+            } else if timed_out(&e) {
+                ApiError::new(
+                    StatusCode::REQUEST_TIMEOUT,
+                    "body_timeout",
+                    "the request body did not arrive within --body-timeout-s",
                 )
             } else {
                 ApiError::bad_request("bad_body", e.body_text())

@@ -160,6 +160,10 @@ pub fn app(state: AppState) -> Router {
         .nest("/api/v1", api)
         .merge(meta::root_routes(&state.config.web_dir).route_layer(tracked()))
         .layer(DefaultBodyLimit::max(state.config.max_body_bytes))
+        // docs/architecture.md §13: a body trickled in (1 byte per 5 s) ends with 408.
+        .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
+            std::time::Duration::from_secs(state.config.body_timeout_s.max(1)),
+        ))
         .layer(middleware::from_fn_with_state(
             state.clone(),
             host::check_host,
