@@ -41,6 +41,14 @@ pub struct Config {
     /// and only sessions created with it may write guides by teaching.
     #[arg(long, env = "VGUIDE_API_TOKEN")]
     pub api_token: Option<String>,
+    /// With `--api-token`: creating a session needs it too (`Authorization: Bearer`), not
+    /// only writing guides (docs/architecture.md §11).
+    #[arg(long, env = "VGUIDE_SESSIONS_NEED_API_TOKEN")]
+    pub sessions_need_api_token: bool,
+    /// Session creations a client address may make per minute (after a burst of 20; 0: no
+    /// limit).
+    #[arg(long, env = "VGUIDE_SESSION_CREATES_PER_MIN", default_value_t = 120)]
+    pub session_creates_per_min: u32,
     /// Listen on a non-loopback address without `--api-token` (anyone who reaches the port
     /// can then edit and delete every guide).
     #[arg(long, env = "VGUIDE_INSECURE_NO_AUTH")]
@@ -174,6 +182,8 @@ impl Config {
             session_idle_s: 1800,
             rt_workers: Some(2),
             api_token: None,
+            sessions_need_api_token: false,
+            session_creates_per_min: 0,
             insecure_no_auth: false,
             max_body_bytes: 2 * 1024 * 1024,
             header_timeout_s: 10,

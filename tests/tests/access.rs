@@ -277,3 +277,37 @@ async fn idle_sessions_end_and_a_full_server_says_when_one_frees_up() -> anyhow:
     srv.stop().await?;
     Ok(())
 }
+
+/// Issue 12 item 3: `--sessions-need-api-token` makes creating a session need the API token
+/// (401 without, 403 wrong), and creations are rate-limited per client address (a burst of
+/// 20, then `--session-creates-per-min`): 429 `rate_limited` saying when to retry.
+#[tokio::test]
+async fn creating_sessions_can_need_the_token_and_is_rate_limited() -> anyhow::Result<()> {
+    let (mut cfg, _dir) = test_config(Backend::Sqlite).await?;
+    cfg.api_token = Some("secret".into());
+    cfg.sessions_need_api_token = true;
+    cfg.session_creates_per_min = 6;
+    let srv = TestServer::spawn_with(cfg).await?;
+    let api = srv.api();
+    let manual = json!({ "clock": "manual" });
+    let (status, body) = create_session_as(&api, None, &manual).await?;
+    assert_eq!(status, StatusCode::UNAUTHORIZED, "{body}");
+    let (status, body) = create_session_as(&api, Some("guess"), &manual).await?;
+    assert_eq!(status, StatusCode::FORBIDDEN, "{body}");
+    // The two refusals above were not charged: auth comes first. Twenty go through …
+    for i in 0..20 {
+        let (status, body) = create_session_as(&api, Some("secret"), &manual).await?;
+        assert_eq!(status, StatusCode::CREATED, "creation {i}: {body}");
+    }
+    // … the 21st is refused until a token has refilled (one per 10 s at 6 a minute).
+    let (status, body) = create_session_as(&api, Some("secret"), &manual).await?;
+    assert_eq!(status, StatusCode::TOO_MANY_REQUESTS, "{body}");
+    assert_eq!(body["error"]["code"], "rate_limited");
+    let retry = body["error"]["details"]["retry_after_s"]
+        .as_u64()
+        .unwrap_or(0);
+    assert!((1..=10).contains(&retry), "{body}");
+    // Other calls are not limited.
+    assert_eq!(api.get("/api/v1/sessions").await?.status, StatusCode::OK);
+    Ok(())
+}

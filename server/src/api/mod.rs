@@ -9,6 +9,7 @@ pub mod forward;
 pub mod guides;
 pub mod host;
 pub mod meta;
+pub mod rate;
 pub mod sessions;
 pub mod teach;
 pub mod ws;
@@ -44,6 +45,8 @@ pub struct AppInner {
     pub cluster: Arc<Cluster>,
     /// HTTP client for forwarding to other instances ([`forward`]).
     pub http: reqwest::Client,
+    /// Session creations per client address ([`rate`]).
+    pub create_rate: rate::RateLimiter,
     pub teaching: Teaching,
     /// The server's robots (`--robot`); the first is the default.
     pub robots: Robots,
@@ -99,6 +102,7 @@ impl AppInner {
             persistence,
             cluster,
             http: forward::client(),
+            create_rate: rate::RateLimiter::new(config.session_creates_per_min),
             teaching: Teaching::new(guides.clone(), storage.clone()),
             guides,
             robots,

@@ -43,9 +43,11 @@ pub fn routes() -> Router<AppState> {
               (status = 429, body = ErrorBody, description = "Session limit reached")))]
 pub async fn create_session(
     State(state): State<AppState>,
+    client: Option<axum::Extension<crate::net::ClientAddr>>,
     headers: axum::http::HeaderMap,
     ApiJson(req): ApiJson<CreateSession>,
 ) -> Result<Response, ApiError> {
+    creation_allowed(&state, client.map(|c| c.0.0.ip()), &headers)?;
     // docs/cluster.md "Placement": the least loaded live instance (or the one asked) runs it.
     if !headers.contains_key(super::forward::FORWARDED_BY) {
         let placement = state
@@ -177,6 +179,42 @@ pub async fn create_session(
     let loc = format!("/api/v1/sessions/{}", s.id);
     tracing::info!(session = %s.id, clock = ?s.clock, "session created");
     Ok((StatusCode::CREATED, [(header::LOCATION, loc)], Json(body)).into_response())
+}
+
+/// docs/architecture.md §11 "Creating sessions": the API token when
+/// `--sessions-need-api-token`, and the per-address rate (not charged again for a creation
+/// another live instance forwards: its client was charged there).
+fn creation_allowed(
+    state: &AppState,
+    client: Option<std::net::IpAddr>,
+    headers: &axum::http::HeaderMap,
+) -> Result<(), ApiError> {
+    if state.config.sessions_need_api_token {
+        crate::auth::check_api_token(
+            state.config.api_token.as_deref(),
+            super::extract::bearer(headers),
+        )?;
+    }
+    let Some(ip) = client else {
+        return Ok(());
+    };
+    let forwarded =
+        headers.contains_key(super::forward::FORWARDED_BY) && state.cluster.is_instance_address(ip);
+    if forwarded {
+        return Ok(());
+    }
+    state.create_rate.take(ip).map_err(|retry_s| {
+        ApiError::new(
+            StatusCode::TOO_MANY_REQUESTS,
+            "rate_limited",
+            format!(
+                "at most {} session creations per minute from one address (bursts of {}); retry in {retry_s} s",
+                state.config.session_creates_per_min,
+                super::rate::BURST
+            ),
+        )
+        .with_details(serde_json::json!({ "retry_after_s": retry_s }))
+    })
 }
 
 /// The external plant a creation asks for, with the bridge token's hex form (`None`: the

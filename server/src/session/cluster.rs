@@ -211,6 +211,25 @@ impl Cluster {
             .any(|r| r.url.trim_end_matches('/') == origin)
     }
 
+    /// Whether `ip` is the host of a live instance's URL (a literal IP, or a name that
+    /// resolves to it is not looked up: instances advertise addresses).
+    pub fn is_instance_address(&self, ip: std::net::IpAddr) -> bool {
+        self.live_instances().iter().any(|r| {
+            let host = r
+                .url
+                .split("://")
+                .nth(1)
+                .unwrap_or(&r.url)
+                .split('/')
+                .next()
+                .unwrap_or("");
+            host.parse::<std::net::SocketAddr>()
+                .map(|a| a.ip())
+                .or_else(|_| host.trim_matches(['[', ']']).parse::<std::net::IpAddr>())
+                .is_ok_and(|a| a == ip)
+        })
+    }
+
     /// Hot-swaps a version committed anywhere into this instance's followers of its guide.
     pub async fn on_version_event(&self, ev: VersionEvent) {
         let followed: Vec<i64> = match ev {

@@ -76,6 +76,8 @@ async fn start(server: &PathBuf, url: &str, id: &str, max_sessions: usize) -> Re
         ])
         .args(["--instance-id", id, "--log", "warn"])
         .args(["--max-sessions", &max_sessions.to_string()])
+        // Its sessions are created back to back from one address.
+        .args(["--session-creates-per-min", "0"])
         .stdout(Stdio::null())
         .spawn()
         .with_context(|| {

@@ -86,6 +86,9 @@ async fn main() -> Result<()> {
             &a.sessions.max(1).to_string(),
             "--log",
             "warn",
+            // Its sessions are created back to back from one address.
+            "--session-creates-per-min",
+            "0",
         ])
         .stdout(Stdio::null())
         .spawn()
