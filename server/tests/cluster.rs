@@ -11,14 +11,13 @@ mod procs;
 
 use futures_util::StreamExt;
 use serde_json::{Value, json};
-use std::process::Child;
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::{self, Message};
 
 /// One server of the cluster.
 struct Node {
     id: &'static str,
-    child: Child,
+    child: procs::Server,
     port: u16,
 }
 
@@ -42,13 +41,6 @@ impl Node {
 
     fn base(&self) -> String {
         format!("http://127.0.0.1:{}", self.port)
-    }
-}
-
-impl Drop for Node {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 

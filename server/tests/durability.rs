@@ -15,7 +15,7 @@ use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
 /// The server as this test runs it.
-fn start(url: &str) -> (std::process::Child, u16) {
+fn start(url: &str) -> (procs::Server, u16) {
     procs::start(
         url,
         &["--max-sessions", "4", "--rt-workers", "1", "--log", "warn"],
@@ -100,7 +100,9 @@ fn kill_9_and_restart(url: &str) {
     server.kill().unwrap();
     server.wait().unwrap();
     // Restarted at another address, i.e. as another instance: the session is taken over once
-    // the dead instance's lease (5 s) has run out.
+    // the dead instance's lease (5 s) has run out. Until then the new instance forwards to
+    // the dead owner (503 `instance_unreachable`), then says it is moving (503
+    // `session_moving`), docs/cluster.md.
     let (mut server, port) = start(url);
     let t0 = Instant::now();
     let restored = loop {
@@ -108,7 +110,11 @@ fn kill_9_and_restart(url: &str) {
         if status == 200 {
             break body;
         }
-        assert_eq!(status, 404, "{body}");
+        assert!(
+            status == 503
+                && (body.contains("instance_unreachable") || body.contains("session_moving")),
+            "{status} {body}"
+        );
         assert!(
             t0.elapsed() < Duration::from_secs(15),
             "session {id} not restored"

@@ -141,6 +141,7 @@ pub async fn create_session(
         guide_writer,
         robot,
         external: external.as_ref().map(|(x, _)| *x),
+        hidden: false,
     })?;
     if let Some(g) = guide {
         let mut teach = s.teach.lock().await;
@@ -267,6 +268,7 @@ pub async fn list_sessions(
         .sessions
         .list()
         .iter()
+        .filter(|s| s.ready.load(std::sync::atomic::Ordering::Acquire))
         .map(|s| local_info(&state, s))
         .collect();
     for r in state.cluster.remote_sessions().await? {

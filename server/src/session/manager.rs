@@ -52,6 +52,9 @@ pub struct NewSession {
     pub guide_writer: bool,
     /// `Some`: the arm is an external plant behind the bridge, not vguide's Rapier arm.
     pub external: Option<ExternalSpec>,
+    /// Not handed out by [`SessionManager::get`] until [`SessionManager::publish`] (a restore
+    /// sets the session up first).
+    pub hidden: bool,
 }
 
 impl SessionManager {
@@ -101,13 +104,20 @@ impl SessionManager {
             .map(|idle| limit.saturating_sub(idle).div_ceil(1000).max(1))
     }
 
+    /// A ready session (one being restored is not handed out yet).
     pub fn get(&self, id: &str) -> Result<Arc<Session>, SessionError> {
         self.sessions
             .read()
             .unwrap_or_else(|p| p.into_inner())
             .get(id)
+            .filter(|s| s.ready.load(std::sync::atomic::Ordering::Acquire))
             .cloned()
             .ok_or_else(|| SessionError::NotFound { id: id.into() })
+    }
+
+    /// Hands out a session created with `hidden` (its set-up is done).
+    pub fn publish(&self, s: &Session) {
+        s.ready.store(true, std::sync::atomic::Ordering::Release);
     }
 
     /// Every session, by id.
@@ -177,6 +187,7 @@ impl SessionManager {
         let (manual, bridge) = self.place(core, new.clock, new.external)?;
         let (events, _) = broadcast::channel(256);
         let session = Arc::new(Session {
+            ready: std::sync::atomic::AtomicBool::new(!new.hidden),
             id: new.identity.id,
             token_sha256: new.identity.token_sha256,
             clock: new.clock,

@@ -87,6 +87,9 @@ impl Teach {
 /// One session.
 pub struct Session {
     pub id: String,
+    /// False while a restored session is still being set up (guide attached, first state
+    /// settled): [`SessionManager::get`] does not hand it out until [`SessionManager::publish`].
+    pub(crate) ready: std::sync::atomic::AtomicBool,
     /// SHA-256 of the operator token, lowercase hex: all the server keeps of it, in memory and
     /// in the store (so a restored session accepts the same token).
     token_sha256: String,

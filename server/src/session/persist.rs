@@ -344,14 +344,23 @@ impl Persistence {
                 guide_writer: !self.api_token_set,
                 // External plants are never stored ([`Self::save`]).
                 external: None,
+                // Its clients know its id: not handed out half set up (no guide yet).
+                hidden: true,
             })
             .map_err(session_err)?;
-        if let Some(g) = guide {
-            let mut teach = s.teach.lock().await;
-            s.attach(&mut teach, Some(g), row.follow_latest)
-                .map_err(session_err)?;
+        let set_up = async {
+            if let Some(g) = guide {
+                let mut teach = s.teach.lock().await;
+                s.attach(&mut teach, Some(g), row.follow_latest)?;
+            }
+            s.settle().await
+        };
+        if let Err(e) = set_up.await {
+            // Not left behind half set up (and hidden): the summary stays for a later pass.
+            self.sessions.remove(&id);
+            return Err(session_err(e));
         }
-        s.settle().await.map_err(session_err)?;
+        self.sessions.publish(&s);
         tracing::info!(session = %id, "session restored from its stored summary");
         Ok(Some(id))
     }

@@ -15,12 +15,36 @@ pub fn free_port() -> u16 {
         .port()
 }
 
+/// A server process, killed when dropped: a test that fails midway leaves no server behind
+/// (one would hold the test's stderr open and keep the test run from ending).
+pub struct Server(pub Child);
+
+impl std::ops::Deref for Server {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Server {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// Starts the server with `--database-url url` and `args` on a free port; returns it and its port once
 /// `/healthz` answers 200. A port can be taken between probing it and the server binding it
 /// (the Postgres test next door probes ports too: CI once sent this test's requests to a
 /// Postgres, which reset them), so a server that exits is started again on another port, and
 /// readiness is the server's own answer, not any TCP accept.
-pub fn start(url: &str, args: &[&str]) -> (Child, u16) {
+pub fn start(url: &str, args: &[&str]) -> (Server, u16) {
     for _attempt in 0..5 {
         let port = free_port();
         let mut child = Command::new(env!("CARGO_BIN_EXE_vguide-server"))
@@ -41,7 +65,7 @@ pub fn start(url: &str, args: &[&str]) -> (Child, u16) {
                 break; // could not bind: try another port
             }
             if healthy(port) {
-                return (child, port);
+                return (Server(child), port);
             }
             assert!(
                 t0.elapsed() < Duration::from_secs(30),
