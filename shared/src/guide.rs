@@ -14,6 +14,12 @@ pub const MAX_KEY_POINTS: usize = 10_000;
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
 /// Smallest coupled distance d_x (m) between consecutive key points.
 pub const MIN_COUPLED_DISTANCE_M: f64 = 1e-9;
+/// Largest |coordinate| of a key point, m (1000 km). Beyond it, squared distances of finite
+/// positions overflowed to infinity and the guide had no length (found by fuzzing,
+/// docs/fuzzing.md).
+pub const MAX_COORDINATE_M: f64 = 1e6;
+/// Largest lever arm L, m (the default is 0.1): L² and L·Δθ stay far from overflow.
+pub const MAX_LEVER_ARM_M: f64 = 1e3;
 
 /// A key point: a pose. Quaternion order is `[w, x, y, z]`, unit norm.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -121,6 +127,9 @@ pub enum GuideError {
     /// NaN or infinity in a key point.
     #[error("key_points[{index}].{field} is not finite")]
     NonFinite { index: usize, field: KeyPointField },
+    /// A coordinate beyond ±[`MAX_COORDINATE_M`].
+    #[error("key_points[{index}].position is out of range (|coordinate| ≤ {max_m} m)")]
+    PositionOutOfRange { index: usize, max_m: f64 },
     /// A zero (or near-zero) quaternion.
     #[error("key_points[{index}].orientation is a zero quaternion")]
     ZeroQuaternion { index: usize },
@@ -132,8 +141,8 @@ pub enum GuideError {
     /// Consecutive key points at zero coupled distance d_x.
     #[error("key_points[{index}] and key_points[{}] coincide (coupled distance {distance_m} m)", index + 1)]
     CoincidentKeyPoints { index: usize, distance_m: f64 },
-    /// L ≤ 0 or non-finite.
-    #[error("lever_arm_m must be a finite number > 0, got {value}")]
+    /// L ≤ 0, over [`MAX_LEVER_ARM_M`] or non-finite.
+    #[error("lever_arm_m must be a finite number > 0 and ≤ {MAX_LEVER_ARM_M}, got {value}")]
     InvalidLeverArm { value: f64 },
     /// A refinement radius factor α ≤ 0 or non-finite.
     #[error("{field} must be a finite number > 0, got {value}")]
@@ -152,6 +161,7 @@ impl GuideError {
         match self {
             Self::TooFewKeyPoints { .. } | Self::TooManyKeyPoints { .. } => "key_points".into(),
             Self::NonFinite { index, field } => format!("key_points[{index}].{field}"),
+            Self::PositionOutOfRange { index, .. } => format!("key_points[{index}].position"),
             Self::ZeroQuaternion { index } | Self::NotUnitQuaternion { index, .. } => {
                 format!("key_points[{index}].orientation")
             }
@@ -177,6 +187,12 @@ pub fn validate_key_point(index: usize, kp: &KeyPoint) -> Result<KeyPoint, Guide
         return Err(GuideError::NonFinite {
             index,
             field: KeyPointField::Orientation,
+        });
+    }
+    if kp.position.iter().any(|v| v.abs() > MAX_COORDINATE_M) {
+        return Err(GuideError::PositionOutOfRange {
+            index,
+            max_m: MAX_COORDINATE_M,
         });
     }
     let norm = kp.orientation.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -232,7 +248,10 @@ impl GuideSpec {
                 max: MAX_KEY_POINTS,
             });
         }
-        if !(self.lever_arm_m.is_finite() && self.lever_arm_m > 0.0) {
+        if !(self.lever_arm_m.is_finite()
+            && self.lever_arm_m > 0.0
+            && self.lever_arm_m <= MAX_LEVER_ARM_M)
+        {
             return Err(GuideError::InvalidLeverArm {
                 value: self.lever_arm_m,
             });

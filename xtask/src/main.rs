@@ -2,8 +2,10 @@
 //! - `cargo xtask run`: build the viewer and the server, start them, create a demo session;
 //! - `cargo xtask test`: everything CI checks, installing what it needs first;
 //! - `cargo xtask build-web`: the WASM viewer into `web/dist/`;
-//! - `cargo xtask robot-data`: fetch the example-robot-data arms and print their package root.
+//! - `cargo xtask robot-data`: fetch the example-robot-data arms and print their package root;
+//! - `cargo xtask fuzz --seconds N`: every fuzz target for N seconds (docs/fuzzing.md).
 
+mod fuzz;
 mod mujoco;
 mod robot_data;
 mod run;
@@ -18,6 +20,7 @@ fn main() -> Result<()> {
     match args.first().map(String::as_str) {
         Some("test") => test(&args[1..]),
         Some("build-web") => web::build_web(),
+        Some("fuzz") => fuzz::fuzz(&args[1..]),
         Some("run") => run::run_demo(&args[1..]),
         Some("robot-data") => {
             println!("{}", robot_data::ensure_robot_data()?.display());
@@ -39,7 +42,10 @@ fn main() -> Result<()> {
                  --full also runs the slow ones (the ~10 min browser contour task)\n  \
                  build-web   build the WASM viewer into web/dist/\n  \
                  robot-data  fetch and unpack example-robot-data 6.0.0 (Panda, UR) into\n              \
-                 target/robot-data/ (docs/robots.md) and print its package root"
+                 target/robot-data/ (docs/robots.md) and print its package root\n  \
+                 fuzz        --seconds N [--target NAME]...: run every cargo-fuzz target\n              \
+                 (guide, ws_message, urdf, rest) for N seconds each, one at a time,\n              \
+                 installing nightly and cargo-fuzz if missing (docs/fuzzing.md)"
             );
             bail!("unknown or missing command")
         }

@@ -41,7 +41,8 @@ pub struct WsQuery {
 
 const MAX_MESSAGE_BYTES: usize = 64 * 1024;
 
-fn check_rate(rate: f64) -> Result<f64, ApiError> {
+/// The frame rate a client may ask for (`?rate_hz=`, a `rate` message): 1 ‥ 250 Hz.
+pub fn check_rate(rate: f64) -> Result<f64, ApiError> {
     if rate.is_finite() && (1.0..=250.0).contains(&rate) {
         Ok(rate)
     } else {
@@ -341,8 +342,9 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
     state.metrics.ws_clients.fetch_sub(1, Ordering::Relaxed);
 }
 
-/// A control message from the operator, applied through the same domain calls as REST.
-async fn handle(
+/// A control message from the operator, applied through the same domain calls as REST
+/// (public for the `ws_message` fuzz target, docs/fuzzing.md).
+pub async fn handle(
     state: &AppState,
     s: &Arc<Session>,
     cm: ClientMessage,

@@ -540,6 +540,7 @@ fn body_field(e: GuideError) -> GuidesError {
         GuideError::NonFinite { field, .. } => {
             GuidesError::invalid(field.to_string(), e.to_string())
         }
+        GuideError::PositionOutOfRange { .. } => GuidesError::invalid("position", e.to_string()),
         GuideError::ZeroQuaternion { .. } | GuideError::NotUnitQuaternion { .. } => {
             GuidesError::invalid("orientation", e.to_string())
         }

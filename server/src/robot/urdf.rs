@@ -398,7 +398,16 @@ pub fn load(src: &UrdfSource<'_>) -> Result<RobotModel, RobotError> {
     }
     for (i, b) in bodies.iter().enumerate() {
         let eig = b.inertia_kg_m2.symmetric_eigenvalues();
-        if !(b.mass_kg.is_finite() && b.mass_kg > 0.0) || eig.iter().any(|&e| e <= 0.0) {
+        // `!(e > 0.0)`, not `e <= 0.0`: NaN moments (a number past f64 in the URDF parses as
+        // infinity) are invalid too (found by fuzzing, docs/fuzzing.md).
+        let finite = b
+            .com_m
+            .iter()
+            .chain(b.inertia_kg_m2.iter())
+            .all(|v| v.is_finite());
+        if !(b.mass_kg.is_finite() && b.mass_kg > 0.0 && finite)
+            || eig.iter().any(|&e| !(e > 0.0 && e.is_finite()))
+        {
             return Err(RobotError::Invalid {
                 what: format!(
                     "link `{}` (moved by `{}`, its fixed children merged)",
@@ -413,6 +422,7 @@ pub fn load(src: &UrdfSource<'_>) -> Result<RobotModel, RobotError> {
             });
         }
     }
+    check_frames_finite(&joints, &last_from_tip)?;
     let tip_from_tcp = Isometry3::translation(
         src.tcp_offset_m[0],
         src.tcp_offset_m[1],
@@ -436,6 +446,33 @@ pub fn load(src: &UrdfSource<'_>) -> Result<RobotModel, RobotError> {
         tip_from_tcp,
         visuals,
     })
+}
+
+/// Every joint origin, axis and the tip's offset must be finite: an `xyz` or `rpy` past
+/// f64's range parses as infinity and made NaN poses (found by fuzzing, docs/fuzzing.md).
+fn check_frames_finite(joints: &[Joint], last_from_tip: &Isometry3<f64>) -> Result<(), RobotError> {
+    let finite = |t: &Isometry3<f64>| {
+        t.translation
+            .vector
+            .iter()
+            .chain(t.rotation.coords.iter())
+            .all(|v| v.is_finite())
+    };
+    for j in joints {
+        if !(finite(&j.parent_from_joint) && j.axis.iter().all(|v| v.is_finite())) {
+            return Err(RobotError::Invalid {
+                what: format!("joint `{}` origin or axis", j.name),
+                reason: "every number must be finite".into(),
+            });
+        }
+    }
+    if !finite(last_from_tip) {
+        return Err(RobotError::Invalid {
+            what: "the tip link's placement".into(),
+            reason: "every number must be finite".into(),
+        });
+    }
+    Ok(())
 }
 
 /// An upper bound on the distance from each joint's axis to the TCP, over all
