@@ -77,6 +77,10 @@ impl GuideSpec {
     }
 }
 
+/// Largest radius factor α of a Sec. 7.2 refinement (the paper uses 3): r = α·|d| of a huge
+/// but finite α overflowed to an infinite radius (found by fuzzing, docs/fuzzing.md).
+pub const MAX_ALPHA: f64 = 1e6;
+
 /// What a position refinement did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RefineReport {
@@ -120,7 +124,7 @@ pub fn refine_positions(
     alpha_2: f64,
 ) -> Result<(GuideSpec, RefineReport), GuideError> {
     for (field, value) in [("alpha_1", alpha_1), ("alpha_2", alpha_2)] {
-        if !(value.is_finite() && value > 0.0) {
+        if !(value.is_finite() && value > 0.0 && value <= MAX_ALPHA) {
             return Err(GuideError::InvalidAlpha { field, value });
         }
     }
