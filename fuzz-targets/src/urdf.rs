@@ -44,7 +44,7 @@ pub fn run(data: &[u8]) -> Result<(), Finding> {
     finite_iso("world_from_tcp", &kin.world_from_tcp)?;
     finite("jacobian", kin.jacobian.iter())?;
     finite("gravity_torque", kin.gravity_torque.iter())?;
-    if data.len() % 8 == 0 {
+    if data.len().is_multiple_of(8) {
         let home_q = home::default_home(&model);
         finite("default_home", home_q.iter())?;
     }

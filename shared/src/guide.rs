@@ -145,7 +145,10 @@ pub enum GuideError {
     #[error("lever_arm_m must be a finite number > 0 and ≤ {MAX_LEVER_ARM_M}, got {value}")]
     InvalidLeverArm { value: f64 },
     /// A refinement radius factor α ≤ 0, over [`crate::edit::MAX_ALPHA`] or non-finite.
-    #[error("{field} must be a finite number > 0 and ≤ {}, got {value}", crate::edit::MAX_ALPHA)]
+    #[error(
+        "{field} must be a finite number > 0 and ≤ {}, got {value}",
+        crate::edit::MAX_ALPHA
+    )]
     InvalidAlpha { field: &'static str, value: f64 },
     /// A key point index out of range.
     #[error("key point index {index} is out of range (the guide has {len} key points)")]

@@ -104,23 +104,22 @@ fn run_target(target: &str, seconds: u64) -> Result<u64> {
         .arg("--")
         .arg(format!("-max_total_time={seconds}"))
         .arg(format!("-artifact_prefix={}/", artifacts.display()))
-        .arg("-print_final_stats=1")
-        .stderr(Stdio::piped());
-    eprintln!("xtask> {cmd:?}");
-    let out = cmd
-        .spawn()
-        .with_context(|| format!("could not start {cmd:?}"))?
-        .wait_with_output()?;
-    let log = String::from_utf8_lossy(&out.stderr);
-    std::fs::write(fuzz.join("artifacts").join(format!("{target}.log")), &*log)?;
+        .arg("-print_final_stats=1");
+    // libFuzzer reports on stderr: into a log to follow (`tail -f`) and to read the count from.
+    let log_path = fuzz.join("artifacts").join(format!("{target}.log"));
+    cmd.stderr(std::fs::File::create(&log_path)?);
+    eprintln!("xtask> {cmd:?} 2> {}", log_path.display());
+    let status = cmd
+        .status()
+        .with_context(|| format!("could not start {cmd:?}"))?;
+    let log = String::from_utf8_lossy(&std::fs::read(&log_path)?).into_owned();
     let tail: Vec<&str> = log.lines().rev().take(25).collect();
     for line in tail.iter().rev() {
         eprintln!("{line}");
     }
-    if !out.status.success() {
+    if !status.success() {
         bail!(
-            "fuzz target `{target}` failed ({}); the input is in {}",
-            out.status,
+            "fuzz target `{target}` failed ({status}); the input is in {}",
             artifacts.display()
         );
     }
