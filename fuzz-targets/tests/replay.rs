@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use vguide_fuzz_targets::{TARGETS, Target};
 
 /// Mutations per target (a few seconds in all in a debug build).
-const MUTATIONS_PER_TARGET: usize = 1500;
+const MUTATIONS_PER_TARGET: usize = 4000;
 
 fn fuzz_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../fuzz")

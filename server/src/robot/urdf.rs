@@ -150,6 +150,29 @@ impl<'a> Tree<'a> {
                 ),
             });
         };
+        // A cycle of joints away from the root leaves links that no walk from it reaches
+        // (they panicked the loader; found by fuzzing, docs/fuzzing.md).
+        let mut reached: HashSet<&str> = HashSet::from([*root]);
+        let mut stack = vec![*root];
+        while let Some(l) = stack.pop() {
+            for j in children.get(l).into_iter().flatten() {
+                if reached.insert(j.child.link.as_str()) {
+                    stack.push(j.child.link.as_str());
+                }
+            }
+        }
+        if let Some(l) = robot
+            .links
+            .iter()
+            .find(|l| !reached.contains(l.name.as_str()))
+        {
+            return Err(RobotError::Structure {
+                what: format!("link `{}`", l.name),
+                reason: format!(
+                    "it is not connected to the root link `{root}` (a cycle of joints?)"
+                ),
+            });
+        }
         Ok(Self {
             robot,
             parent_joint,
