@@ -1,7 +1,7 @@
 //! Target `guide`: guide JSON → validate → build → sample → project → edit → refine.
 //!
 //! Input: a [`GuideSpec`] as JSON (the body of `POST /api/v1/guides` without `name`), then
-//! optional control bytes ([`Control`]) choosing sample parameters, probe poses, the key point
+//! optional control bytes (`check::Control`) choosing sample parameters, probe poses, the key point
 //! to edit and the refinement's portion and factors. Probe poses stay within ±1 km of the
 //! guide's key points: the server bounds hand positions, so projections never see more.
 

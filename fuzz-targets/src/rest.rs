@@ -1,6 +1,6 @@
 //! Target `rest`: REST JSON bodies (and query strings) through the real router
 //! ([`vguide_server::app`]) and its extractors (`server/src/api/extract.rs`), in memory with
-//! tower's `oneshot`, against the shared [`fixture`](crate::fixture).
+//! tower's `oneshot`, against the shared fixture (`fixture.rs`).
 //!
 //! Input: byte 0 picks the route (low 5 bits) and the content type (high 3 bits), byte 1 the
 //! path's key point index, the rest is the body (the query string for `GET` routes). Checked:

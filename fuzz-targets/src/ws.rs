@@ -1,5 +1,5 @@
 //! Target `ws_message`: a viewer's WebSocket text frame, parsed as the server parses it
-//! (`server/src/api/ws.rs`) and applied to the shared [`fixture`](crate::fixture)'s session
+//! (`server/src/api/ws.rs`) and applied to the session of the shared fixture (`fixture.rs`)
 //! through the same call ([`vguide_server::api::ws::handle`]); then a few ticks.
 //!
 //! Checked: no panic; a parsed message serializes and parses back to itself; after the ticks,
