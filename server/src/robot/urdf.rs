@@ -117,6 +117,27 @@ impl<'a> Tree<'a> {
         let mut parent_joint = HashMap::new();
         let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
         let links: HashSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+        // Names identify joints and links below: a repeated joint name on the chain made an
+        // 8-joint arm pass as 7 and panicked the kinematics (found by fuzzing, docs/fuzzing.md).
+        let mut joint_names = HashSet::new();
+        if let Some(j) = robot
+            .joints
+            .iter()
+            .find(|j| !joint_names.insert(j.name.as_str()))
+        {
+            return Err(RobotError::Structure {
+                what: format!("joint `{}`", j.name),
+                reason: "two joints have this name".into(),
+            });
+        }
+        if links.len() != robot.links.len() {
+            let mut seen = HashSet::new();
+            let l = robot.links.iter().find(|l| !seen.insert(l.name.as_str()));
+            return Err(RobotError::Structure {
+                what: format!("link `{}`", l.map_or("", |l| l.name.as_str())),
+                reason: "two links have this name".into(),
+            });
+        }
         for j in &robot.joints {
             for (end, l) in [("parent", &j.parent.link), ("child", &j.child.link)] {
                 if !links.contains(l.as_str()) {
