@@ -333,6 +333,24 @@ mod tests {
     }
 
     #[test]
+    fn huge_coordinates_and_lever_arms_are_rejected() {
+        let mut g = GuideSpec::new(vec![kp(0.0), kp(MAX_COORDINATE_M)]);
+        assert!(g.validated().is_ok());
+        g.key_points[1].position[0] = 0.51e308;
+        assert_eq!(
+            g.validated(),
+            Err(GuideError::PositionOutOfRange {
+                index: 1,
+                max_m: MAX_COORDINATE_M
+            })
+        );
+        assert_eq!(g.validated().unwrap_err().field(), "key_points[1].position");
+        let mut g = GuideSpec::new(vec![kp(0.0), kp(1.0)]);
+        g.lever_arm_m = MAX_LEVER_ARM_M * 2.0;
+        assert_eq!(g.validated().unwrap_err().field(), "lever_arm_m");
+    }
+
+    #[test]
     fn serde_shape() {
         let g: GuideSpec = serde_json::from_str(
             r#"{"key_points":[{"position":[0,0,0],"orientation":[1,0,0,0]},
