@@ -36,11 +36,14 @@ pub fn get() -> &'static Fixture {
 }
 
 fn build() -> Result<Fixture, String> {
+    // A static is never dropped: each process leaves its `vguide-fuzz-*` dir behind (a few
+    // hundred kB to a few MB; `rm -rf /dev/shm/vguide-fuzz-*` after a campaign).
     let shm = std::path::Path::new("/dev/shm");
+    let prefix = tempfile::Builder::new().prefix("vguide-fuzz-").clone();
     let dir = if shm.is_dir() {
-        tempfile::tempdir_in(shm)
+        prefix.tempdir_in(shm)
     } else {
-        tempfile::tempdir()
+        prefix.tempdir()
     }
     .map_err(|e| e.to_string())?;
     let mut config = Config::for_tests(dir.path().join("fuzz.db"));
