@@ -117,6 +117,27 @@ impl<'a> Tree<'a> {
         let mut parent_joint = HashMap::new();
         let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
         let links: HashSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+        // Names identify joints and links below: a repeated joint name on the chain made an
+        // 8-joint arm pass as 7 and panicked the kinematics (found by fuzzing, docs/fuzzing.md).
+        let mut joint_names = HashSet::new();
+        if let Some(j) = robot
+            .joints
+            .iter()
+            .find(|j| !joint_names.insert(j.name.as_str()))
+        {
+            return Err(RobotError::Structure {
+                what: format!("joint `{}`", j.name),
+                reason: "two joints have this name".into(),
+            });
+        }
+        if links.len() != robot.links.len() {
+            let mut seen = HashSet::new();
+            let l = robot.links.iter().find(|l| !seen.insert(l.name.as_str()));
+            return Err(RobotError::Structure {
+                what: format!("link `{}`", l.map_or("", |l| l.name.as_str())),
+                reason: "two links have this name".into(),
+            });
+        }
         for j in &robot.joints {
             for (end, l) in [("parent", &j.parent.link), ("child", &j.child.link)] {
                 if !links.contains(l.as_str()) {
@@ -150,6 +171,29 @@ impl<'a> Tree<'a> {
                 ),
             });
         };
+        // A cycle of joints away from the root leaves links that no walk from it reaches
+        // (they panicked the loader; found by fuzzing, docs/fuzzing.md).
+        let mut reached: HashSet<&str> = HashSet::from([*root]);
+        let mut stack = vec![*root];
+        while let Some(l) = stack.pop() {
+            for j in children.get(l).into_iter().flatten() {
+                if reached.insert(j.child.link.as_str()) {
+                    stack.push(j.child.link.as_str());
+                }
+            }
+        }
+        if let Some(l) = robot
+            .links
+            .iter()
+            .find(|l| !reached.contains(l.name.as_str()))
+        {
+            return Err(RobotError::Structure {
+                what: format!("link `{}`", l.name),
+                reason: format!(
+                    "it is not connected to the root link `{root}` (a cycle of joints?)"
+                ),
+            });
+        }
         Ok(Self {
             robot,
             parent_joint,
@@ -398,7 +442,16 @@ pub fn load(src: &UrdfSource<'_>) -> Result<RobotModel, RobotError> {
     }
     for (i, b) in bodies.iter().enumerate() {
         let eig = b.inertia_kg_m2.symmetric_eigenvalues();
-        if !(b.mass_kg.is_finite() && b.mass_kg > 0.0) || eig.iter().any(|&e| e <= 0.0) {
+        // `!(e > 0.0)`, not `e <= 0.0`: NaN moments (a number past f64 in the URDF parses as
+        // infinity) are invalid too (found by fuzzing, docs/fuzzing.md).
+        let finite = b
+            .com_m
+            .iter()
+            .chain(b.inertia_kg_m2.iter())
+            .all(|v| v.is_finite());
+        if !(b.mass_kg.is_finite() && b.mass_kg > 0.0 && finite)
+            || eig.iter().any(|&e| !(e > 0.0 && e.is_finite()))
+        {
             return Err(RobotError::Invalid {
                 what: format!(
                     "link `{}` (moved by `{}`, its fixed children merged)",
@@ -413,6 +466,7 @@ pub fn load(src: &UrdfSource<'_>) -> Result<RobotModel, RobotError> {
             });
         }
     }
+    check_frames_finite(&joints, &last_from_tip)?;
     let tip_from_tcp = Isometry3::translation(
         src.tcp_offset_m[0],
         src.tcp_offset_m[1],
@@ -436,6 +490,33 @@ pub fn load(src: &UrdfSource<'_>) -> Result<RobotModel, RobotError> {
         tip_from_tcp,
         visuals,
     })
+}
+
+/// Every joint origin, axis and the tip's offset must be finite: an `xyz` or `rpy` past
+/// f64's range parses as infinity and made NaN poses (found by fuzzing, docs/fuzzing.md).
+fn check_frames_finite(joints: &[Joint], last_from_tip: &Isometry3<f64>) -> Result<(), RobotError> {
+    let finite = |t: &Isometry3<f64>| {
+        t.translation
+            .vector
+            .iter()
+            .chain(t.rotation.coords.iter())
+            .all(|v| v.is_finite())
+    };
+    for j in joints {
+        if !(finite(&j.parent_from_joint) && j.axis.iter().all(|v| v.is_finite())) {
+            return Err(RobotError::Invalid {
+                what: format!("joint `{}` origin or axis", j.name),
+                reason: "every number must be finite".into(),
+            });
+        }
+    }
+    if !finite(last_from_tip) {
+        return Err(RobotError::Invalid {
+            what: "the tip link's placement".into(),
+            reason: "every number must be finite".into(),
+        });
+    }
+    Ok(())
 }
 
 /// An upper bound on the distance from each joint's axis to the TCP, over all
