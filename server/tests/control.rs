@@ -5,11 +5,10 @@ mod common;
 
 use common::*;
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
-use std::sync::Arc;
-use vguide_server::control::{ActiveGuide, soft_beta};
+use vguide_server::control::soft_beta;
 use vguide_server::robot::{RobotModel, UR5E_HOME_Q};
 use vguide_server::rt::{Command, Snapshot};
-use vguide_shared::protocol::{FaultKind, Gains, GuideRef, Mode};
+use vguide_shared::protocol::{FaultKind, Gains, Mode};
 use vguide_shared::quat;
 use vguide_shared::{GuideSpec, KeyPoint, XSpline};
 
@@ -320,7 +319,9 @@ fn non_finite_command_and_guide_fall_back_safely() {
             .any(|f| f.kind == FaultKind::NonFiniteCommand)
     );
     assert!(s.q.iter().all(|v| v.is_finite()));
-    // A guide whose evaluation overflows (valid key points, astronomically far away).
+    // A guide whose evaluation would overflow (key points astronomically far away) is
+    // refused before it can reach the loop: coordinates are limited to ±1e6 m (found by the
+    // guide fuzz target, docs/fuzzing.md).
     let far = GuideSpec::new(vec![
         KeyPoint::new(
             Vector3::new(1e154, 0.0, 0.0),
@@ -331,34 +332,14 @@ fn non_finite_command_and_guide_fall_back_safely() {
             *UnitQuaternion::identity().quaternion(),
         ),
     ]);
-    if let Ok(spline) = XSpline::new(&far) {
-        h.send(Command::SetGuide(Some(Arc::new(ActiveGuide {
-            guide: GuideRef { id: 9, version: 1 },
-            spline,
-        }))));
-        let before = h.snap().q;
-        let s = h.run(500);
-        assert!(
-            s.fault_list().iter().any(|f| matches!(
-                f.kind,
-                FaultKind::NonFiniteOutput | FaultKind::GuideRejected
-            )),
-            "faults {:?}",
-            s.fault_list()
-        );
-        let moved =
-            s.q.iter()
-                .zip(before)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-        assert!(
-            moved < 1e-3,
-            "the arm moved {moved} rad under the faulty guide"
-        );
-        assert_eq!(s.force, [0.0; 6]);
-    } else {
-        panic!("the overflowing guide should build (its inputs are finite)");
-    }
+    assert!(
+        matches!(
+            XSpline::new(&far),
+            Err(vguide_shared::GuideError::PositionOutOfRange { .. })
+        ),
+        "a guide 1e154 m away was not refused"
+    );
+    assert_eq!(h.snap().force.iter().filter(|f| !f.is_finite()).count(), 0);
 }
 
 /// Deterministic pseudo-random numbers (SplitMix64).
