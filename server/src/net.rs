@@ -31,27 +31,6 @@ use tower::ServiceExt;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ClientAddr(pub std::net::SocketAddr);
 
-/// The socket of the connection a request came on (a request extension), for
-/// [`unsent_bytes`]. Valid while the connection lives: an upgraded WebSocket owns it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct ClientFd(pub std::os::fd::RawFd);
-
-/// `SIOCOUTQNSD` (linux/sockios.h): bytes in a TCP socket's send queue not yet sent.
-const SIOCOUTQNSD: libc::Ioctl = 0x894B;
-
-/// Bytes written to `fd` that TCP has not sent yet (the peer's receive window is full, or
-/// they are about to go): a WebSocket writer sends a new state frame only when this is small,
-/// so a slow reader gets fresh frames instead of a backlog (docs/architecture.md §13).
-/// `None` if the socket cannot say.
-#[allow(unsafe_code)]
-pub fn unsent_bytes(fd: ClientFd) -> Option<usize> {
-    let mut n: libc::c_int = 0;
-    // SAFETY: `fd` is the live TCP socket of this connection (`ClientFd`), and SIOCOUTQNSD
-    // writes one c_int to the pointer given, which points at `n`.
-    let r = unsafe { libc::ioctl(fd.0, SIOCOUTQNSD, &mut n as *mut libc::c_int) };
-    (r == 0).then(|| usize::try_from(n).unwrap_or(0))
-}
-
 /// The listener's limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Limits {
@@ -179,11 +158,9 @@ pub async fn serve(
                 continue;
             }
         };
-        let fd = ClientFd(std::os::fd::AsRawFd::as_raw_fd(&stream));
         let service = TowerToHyperService::new(app.clone().map_request(
             move |mut req: axum::http::Request<hyper::body::Incoming>| {
                 req.extensions_mut().insert(ClientAddr(peer));
-                req.extensions_mut().insert(fd);
                 req
             },
         ));

@@ -92,7 +92,6 @@ pub async fn upgrade(
     ApiPath(id): ApiPath<String>,
     ApiQuery(q): ApiQuery<WsQuery>,
     headers: HeaderMap,
-    fd: Option<axum::Extension<crate::net::ClientFd>>,
     ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> Result<Response, ApiError> {
     let s = state.sessions.get(&id)?;
@@ -108,7 +107,7 @@ pub async fn upgrade(
         .max_message_size(MAX_MESSAGE_BYTES)
         // A frame's header that announces more is refused at once (1009), not buffered.
         .max_frame_size(MAX_MESSAGE_BYTES)
-        .on_upgrade(move |socket| run(state, s, socket, rate, access, fd.map(|f| f.0))))
+        .on_upgrade(move |socket| run(state, s, socket, rate, access)))
 }
 
 /// What the reader hands the writer: a message, or the close frame that ends the connection.
@@ -152,20 +151,7 @@ fn text(msg: &ServerMessage) -> Message {
     ))
 }
 
-/// A state frame is written only while at most this many bytes wait unsent in the socket:
-/// none, so a frame is queued only behind what the peer's receive window holds — latest
-/// value, never a backlog (docs/architecture.md §13). With 4 KiB (two frames) a slow reader's
-/// frames were 390 ms old, with 0 at most 200 ms (`tests/tests/ws.rs`).
-const MAX_UNSENT_BYTES: usize = 0;
-
-async fn run(
-    state: AppState,
-    s: Arc<Session>,
-    socket: WebSocket,
-    rate: f64,
-    access: Access,
-    fd: Option<crate::net::ClientFd>,
-) {
+async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, access: Access) {
     state.metrics.ws_clients.fetch_add(1, Ordering::Relaxed);
     let (mut sink, mut stream) = socket.split();
     let (rate_tx, mut rate_rx) = watch::channel(rate);
@@ -226,10 +212,6 @@ async fn run(
                     }
                     // Unchanged state (a paused manual session) is re-sent once a second.
                     if snap.tick == last_tick && last_sent.elapsed() < Duration::from_secs(1) {
-                        continue;
-                    }
-                    // A slow reader: skip this frame (counted at the next one sent, below).
-                    if fd.and_then(crate::net::unsent_bytes).is_some_and(|n| n > MAX_UNSENT_BYTES) {
                         continue;
                     }
                     let expected = (last_sent.elapsed().as_secs_f64() * *rate_rx.borrow()).floor() as u64;
