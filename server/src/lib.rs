@@ -64,11 +64,9 @@ pub async fn serve(
     }
     let cluster = tokio::spawn(state.cluster.clone().run(stop_rx));
     let router = app(state.clone());
-    // No TCP_NODELAY, on purpose: measured with the server soak (32 sessions, 200 WS viewers
-    // on loopback), it cut the frame latency p99 from 27 ms to 3–5 ms but raised the missed
-    // 1 kHz deadlines from 4–5 % to 6–21 % and the server's CPU by ~10 % (a TCP segment and
-    // an ACK per frame). The control loop comes first; events are not delayed by Nagle in
-    // the browser test either.
+    // No TCP_NODELAY on HTTP connections: a response is written whole, and Nagle never
+    // delays it. Upgraded WebSockets get it (`net::tune_websocket`, docs/architecture.md
+    // §13): their frames are gated on unsent bytes, which Nagle would keep non-zero.
     let limits = state.config.net_limits();
     net::serve(
         listener,

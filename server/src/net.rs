@@ -31,6 +31,63 @@ use tower::ServiceExt;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ClientAddr(pub std::net::SocketAddr);
 
+/// The socket of the connection a request came on (a request extension), for
+/// [`unsent_bytes`]. Valid while the connection lives: an upgraded WebSocket owns it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ClientFd(pub std::os::fd::RawFd);
+
+/// `SIOCOUTQNSD` (linux/sockios.h): bytes in a TCP socket's send queue not yet sent.
+const SIOCOUTQNSD: libc::Ioctl = 0x894B;
+
+/// Bytes written to `fd` that TCP has not sent yet (the peer's receive window is full, or
+/// they are about to go): a WebSocket writer sends a new state frame only when this is small,
+/// so a slow reader gets fresh frames instead of a backlog (docs/architecture.md §13).
+/// `None` if the socket cannot say.
+#[allow(unsafe_code)]
+pub fn unsent_bytes(fd: ClientFd) -> Option<usize> {
+    let mut n: libc::c_int = 0;
+    // SAFETY: `fd` is the live TCP socket of this connection (`ClientFd`), and SIOCOUTQNSD
+    // writes one c_int to the pointer given, which points at `n`.
+    let r = unsafe { libc::ioctl(fd.0, SIOCOUTQNSD, &mut n as *mut libc::c_int) };
+    (r == 0).then(|| usize::try_from(n).unwrap_or(0))
+}
+
+/// The kernel send buffer of an upgraded WebSocket, bytes (Linux doubles it for bookkeeping):
+/// about 30 state frames of a 6-joint arm. It bounds what a client that stops reading holds
+/// in the kernel (autotuned, it grows to MBs); per 100 ms round trip it carries 640 KB/s,
+/// five times what 60 Hz frames need (docs/architecture.md §13).
+pub const WS_SEND_BUFFER_BYTES: usize = 64 * 1024;
+
+/// Prepares an upgraded WebSocket's socket for [`unsent_bytes`] gating
+/// (docs/architecture.md §13): `TCP_NODELAY`, so a frame leaves at once instead of waiting
+/// for the ACK of the one before (with Nagle on, a fast reader's frames sit unsent for up to
+/// a delayed-ACK time, 40 ms, and gating would skip them), and `SO_SNDBUF`
+/// [`WS_SEND_BUFFER_BYTES`]. Fails with the OS error of the first option refused.
+#[allow(unsafe_code)]
+pub fn tune_websocket(fd: ClientFd) -> std::io::Result<()> {
+    let set = |level: libc::c_int, name: libc::c_int, value: libc::c_int| {
+        // SAFETY: `fd` is the live TCP socket of this connection (`ClientFd`); the option
+        // value is one c_int, passed by pointer with its exact size.
+        let r = unsafe {
+            libc::setsockopt(
+                fd.0,
+                level,
+                name,
+                &value as *const libc::c_int as *const libc::c_void,
+                std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+            )
+        };
+        if r == 0 {
+            Ok(())
+        } else {
+            Err(std::io::Error::last_os_error())
+        }
+    };
+    set(libc::IPPROTO_TCP, libc::TCP_NODELAY, 1)?;
+    let bytes = libc::c_int::try_from(WS_SEND_BUFFER_BYTES).unwrap_or(libc::c_int::MAX);
+    set(libc::SOL_SOCKET, libc::SO_SNDBUF, bytes)
+}
+
 /// The listener's limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Limits {
@@ -158,9 +215,11 @@ pub async fn serve(
                 continue;
             }
         };
+        let fd = ClientFd(std::os::fd::AsRawFd::as_raw_fd(&stream));
         let service = TowerToHyperService::new(app.clone().map_request(
             move |mut req: axum::http::Request<hyper::body::Incoming>| {
                 req.extensions_mut().insert(ClientAddr(peer));
+                req.extensions_mut().insert(fd);
                 req
             },
         ));

@@ -27,8 +27,10 @@ pub const MAX_LEVER_ARM_M: f64 = 1e3;
 #[serde(deny_unknown_fields)]
 pub struct KeyPoint {
     /// Position in the world (robot base) frame, m.
+    #[cfg_attr(feature = "openapi", schema(min_items = 3, max_items = 3))]
     pub position: [f64; 3],
     /// Orientation, world_from_tool, quaternion `[w, x, y, z]`, unit norm.
+    #[cfg_attr(feature = "openapi", schema(min_items = 4, max_items = 4))]
     pub orientation: [f64; 4],
 }
 
@@ -82,6 +84,7 @@ impl Parameterization {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct GuideSpec {
     /// At least 2, at most [`MAX_KEY_POINTS`].
+    #[cfg_attr(feature = "openapi", schema(min_items = 2, max_items = 10_000))]
     pub key_points: Vec<KeyPoint>,
     /// L in the coupled metric, m (> 0; default 0.1).
     #[serde(default = "default_lever_arm")]

@@ -65,8 +65,10 @@ pub enum ClockKind {
 #[serde(default, deny_unknown_fields)]
 pub struct Gains {
     /// K diagonal: N/m (x, y, z), then N·m/rad (rx, ry, rz).
+    #[cfg_attr(feature = "openapi", schema(min_items = 6, max_items = 6))]
     pub stiffness: [f64; 6],
     /// B diagonal: N·s/m, then N·m·s/rad.
+    #[cfg_attr(feature = "openapi", schema(min_items = 6, max_items = 6))]
     pub damping: [f64; 6],
     /// K_s of the virtual stops, N/m (per metre of s).
     pub vm_stiffness: f64,
@@ -142,9 +144,11 @@ impl Gains {
 #[serde(deny_unknown_fields)]
 pub struct HandPose {
     /// Hand position, world, m.
+    #[cfg_attr(feature = "openapi", schema(min_items = 3, max_items = 3))]
     pub position: [f64; 3],
     /// Hand orientation `[w, x, y, z]`; when absent only the position is pulled.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(min_items = 4, max_items = 4))]
     pub orientation: Option<[f64; 4]>,
 }
 
@@ -155,6 +159,7 @@ pub struct HandPose {
 pub struct OperatorInput {
     /// A direct wrench at the TCP `[f; τ]`, world, N and N·m.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(min_items = 6, max_items = 6))]
     pub wrench: Option<[f64; 6]>,
     /// A hand pose (spring).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -178,8 +183,10 @@ pub struct VmState {
     /// ṡ_vm, m/s.
     pub s_dot: f64,
     /// X_vm position, world, m.
+    #[cfg_attr(feature = "openapi", schema(min_items = 3, max_items = 3))]
     pub position: [f64; 3],
     /// X_vm orientation `[w, x, y, z]`.
+    #[cfg_attr(feature = "openapi", schema(min_items = 4, max_items = 4))]
     pub orientation: [f64; 4],
 }
 
@@ -188,6 +195,7 @@ pub struct VmState {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct OperatorState {
     /// Wrench the operator applies at the TCP `[f; τ]`, N, N·m.
+    #[cfg_attr(feature = "openapi", schema(min_items = 6, max_items = 6))]
     pub wrench: [f64; 6],
     /// The hand pose, when a hand is holding the tool.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -268,9 +276,11 @@ pub struct SessionState {
     /// TCP pose, world_from_tool.
     pub tool: WirePose,
     /// TCP twist `[v; ω]`, world.
+    #[cfg_attr(feature = "openapi", schema(min_items = 6, max_items = 6))]
     pub tool_twist: [f64; 6],
     pub vm: Option<VmState>,
     /// The guide's wrench on the tool `[f; τ]`, world, N, N·m.
+    #[cfg_attr(feature = "openapi", schema(min_items = 6, max_items = 6))]
     pub force: [f64; 6],
     /// Soft-guide scale β ∈ [0, 1] (1 outside `soft` mode when guided, 0 in `free`).
     pub beta: f64,
@@ -436,6 +446,7 @@ pub struct GuideVersion {
     /// 1 for the first version.
     pub version: u32,
     /// Key points; orientations `[w, x, y, z]`.
+    #[cfg_attr(feature = "openapi", schema(min_items = 2, max_items = 10_000))]
     pub key_points: Vec<KeyPoint>,
     pub lever_arm_m: f64,
     pub parameterization: Parameterization,
@@ -497,7 +508,11 @@ pub struct VersionSummary {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct CreateGuide {
+    /// 1 ‥ 200 characters, no control characters.
+    #[cfg_attr(feature = "openapi", schema(min_length = 1, max_length = 200))]
     pub name: String,
+    /// At least 2, at most 10 000 (`guide::MAX_KEY_POINTS`); orientations `[w, x, y, z]`.
+    #[cfg_attr(feature = "openapi", schema(min_items = 2, max_items = 10_000))]
     pub key_points: Vec<KeyPoint>,
     #[serde(default)]
     pub lever_arm_m: Option<f64>,
@@ -510,6 +525,8 @@ pub struct CreateGuide {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct InsertKeyPoint {
+    /// Where the new key point goes: 0 ‥ the guide's key point count.
+    #[cfg_attr(feature = "openapi", schema(maximum = 10_000))]
     pub index: usize,
     pub key_point: KeyPoint,
 }
@@ -537,6 +554,7 @@ pub struct RefineOrientationRequest {
     /// Guide parameter where the orientation was taught, m.
     pub s: f64,
     /// Taught orientation `[w, x, y, z]`.
+    #[cfg_attr(feature = "openapi", schema(min_items = 4, max_items = 4))]
     pub orientation: [f64; 4],
     /// Replace the closest key point within this distance in s, else insert (default 0.01 m).
     #[serde(default)]
@@ -548,6 +566,7 @@ pub struct RefineOrientationRequest {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct RevertRequest {
+    #[cfg_attr(feature = "openapi", schema(minimum = 1))]
     pub version: u32,
 }
 
@@ -557,10 +576,13 @@ pub struct RevertRequest {
 pub struct GuideSamplePoint {
     pub s: f64,
     pub t: f64,
+    #[cfg_attr(feature = "openapi", schema(min_items = 3, max_items = 3))]
     pub position: [f64; 3],
     /// `[w, x, y, z]`.
+    #[cfg_attr(feature = "openapi", schema(min_items = 4, max_items = 4))]
     pub orientation: [f64; 4],
     /// J_s = [dp/ds; ω/ds].
+    #[cfg_attr(feature = "openapi", schema(min_items = 6, max_items = 6))]
     pub jacobian: [f64; 6],
 }
 
@@ -638,6 +660,7 @@ pub struct SessionCreated {
 #[serde(deny_unknown_fields)]
 pub struct StepRequest {
     /// 1 ‥ 20 000 ticks of 1 ms (longer runs take several calls).
+    #[cfg_attr(feature = "openapi", schema(minimum = 1, maximum = 20_000))]
     pub ticks: u64,
 }
 

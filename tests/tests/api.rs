@@ -559,8 +559,14 @@ async fn invalid_input_is_rejected_and_changes_nothing(backend: Backend) -> anyh
     assert_eq!(r.code(), "too_many_key_points");
     assert_eq!(api.get(&g("/samples?count=1")).await?.field(), "count");
     assert_eq!(api.get(&g("/samples?s=0,abc")).await?.field(), "s");
+    // Out of range: 422 naming it; not a number: 400 naming it.
     assert_eq!(
         api.get(&g("/samples?s=-1")).await?.status,
+        StatusCode::UNPROCESSABLE_ENTITY
+    );
+    assert_eq!(api.get(&g("/samples?s=-1")).await?.field(), "s");
+    assert_eq!(
+        api.get(&g("/samples?s=0,abc")).await?.status,
         StatusCode::BAD_REQUEST
     );
     assert_eq!(

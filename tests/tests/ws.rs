@@ -88,9 +88,8 @@ async fn a_client_that_stops_reading_does_not_stall_the_loop() -> anyhow::Result
         "{missed} missed deadlines in {ticks} ticks"
     );
     // No assertion on `vguide_ws_frames_skipped_total` here: a client that never reads
-    // first fills the kernel's socket buffers (autotuned to MBs on loopback), then blocks its
-    // own writer task for good, which sends nothing more and costs the loop nothing. The
-    // writer holds no queue: whenever a send completes it sends the latest snapshot.
+    // first fills the kernel's socket buffers (a 64 KiB send buffer and its own receive
+    // buffer), and then its writer skips every frame; that is `a_slow_reader_gets_fresh_frames`.
     drop(stalled);
     Ok(())
 }
@@ -323,5 +322,69 @@ async fn malformed_frames_end_with_a_close_code() -> anyhow::Result<()> {
     // The server goes on serving.
     assert_eq!(srv.api().get("/healthz").await?.status, StatusCode::OK);
     srv.stop().await?;
+    Ok(())
+}
+
+/// Issue 12 item 3: a slow reader (a 2 KiB receive buffer, one message every 100 ms, frames
+/// asked at 60 Hz) gets fresh frames, not a backlog — the server writes a state frame only
+/// when the socket has sent what it was given (docs/architecture.md §13) — and the skipped
+/// frames are counted.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_slow_reader_gets_fresh_frames() -> anyhow::Result<()> {
+    let srv = TestServer::spawn().await?;
+    let api = srv.api();
+    let s = api.create_session(&json!({ "clock": "realtime" })).await?;
+    let skipped = |m: &str| -> u64 {
+        m.lines()
+            .find_map(|l| l.strip_prefix("vguide_ws_frames_skipped_total "))
+            .and_then(|v| v.trim().parse().ok())
+            .unwrap_or(0)
+    };
+    let skipped0 = skipped(api.get("/metrics").await?.json.as_str().unwrap_or_default());
+    let socket = tokio::net::TcpSocket::new_v4()?;
+    socket.set_recv_buffer_size(2048)?;
+    let tcp = socket.connect(srv.addr).await?;
+    let url = format!("ws://{}{}?rate_hz=60", srv.addr, s.path("/ws"));
+    let config =
+        tokio_tungstenite::tungstenite::protocol::WebSocketConfig::default().read_buffer_size(1024);
+    let (mut ws, _) =
+        tokio_tungstenite::client_async_with_config(url.into_client_request()?, tcp, Some(config))
+            .await?;
+    let period = Duration::from_millis(100);
+    let t0 = Instant::now();
+    let mut ages_ms = Vec::new();
+    let mut frame_bytes = 0;
+    while t0.elapsed() < Duration::from_secs(5) {
+        tokio::time::sleep(period).await;
+        let msg = tokio::time::timeout(Duration::from_secs(2), ws.next())
+            .await?
+            .expect("open")?;
+        let Ok(text) = msg.into_text() else { continue };
+        let v: serde_json::Value = serde_json::from_str(&text)?;
+        if v["type"] != "state" || t0.elapsed() < Duration::from_secs(1) {
+            continue;
+        }
+        frame_bytes = text.len();
+        let now_ms = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)?
+            .as_secs_f64()
+            * 1e3;
+        ages_ms.push(now_ms - v["server_time_ms"].as_f64().unwrap_or(0.0));
+    }
+    ages_ms.sort_by(f64::total_cmp);
+    let worst = ages_ms.last().copied().unwrap_or(f64::INFINITY);
+    eprintln!(
+        "slow reader: {} frames of {frame_bytes} B, age median {:.0} ms, worst {worst:.0} ms",
+        ages_ms.len(),
+        ages_ms[ages_ms.len() / 2]
+    );
+    assert!(ages_ms.len() > 20, "{} frames", ages_ms.len());
+    let bound_ms = 2.0 * period.as_secs_f64() * 1e3 + 50.0;
+    assert!(
+        worst < bound_ms,
+        "a frame {worst:.0} ms old (bound {bound_ms} ms)"
+    );
+    let skipped1 = skipped(api.get("/metrics").await?.json.as_str().unwrap_or_default());
+    assert!(skipped1 > skipped0 + 100, "skipped {skipped0} → {skipped1}");
     Ok(())
 }

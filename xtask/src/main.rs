@@ -6,9 +6,9 @@
 //! - `cargo xtask fuzz --seconds N`: every fuzz target for N seconds (docs/fuzzing.md).
 
 mod fuzz;
-mod mujoco;
 mod robot_data;
 mod run;
+mod venv;
 mod web;
 
 use anyhow::{Context, Result, bail};
@@ -21,6 +21,7 @@ fn main() -> Result<()> {
         Some("test") => test(&args[1..]),
         Some("build-web") => web::build_web(),
         Some("fuzz") => fuzz::fuzz(&args[1..]),
+        Some("schemathesis") => schemathesis(&args[1..]),
         Some("run") => run::run_demo(&args[1..]),
         Some("robot-data") => {
             println!("{}", robot_data::ensure_robot_data()?.display());
@@ -45,7 +46,10 @@ fn main() -> Result<()> {
                  target/robot-data/ (docs/robots.md) and print its package root\n  \
                  fuzz        --seconds N [--target NAME]...: run every cargo-fuzz target\n              \
                  (guide, ws_message, urdf, rest) for N seconds each, one at a time,\n              \
-                 installing nightly and cargo-fuzz if missing (docs/fuzzing.md)"
+                 installing nightly and cargo-fuzz if missing (docs/fuzzing.md)\n  \
+                 schemathesis [--max-examples N]: the OpenAPI conformance test\n              \
+                 (tests/tests/schemathesis.rs) with N cases per operation (default\n              \
+                 100; `cargo xtask test` runs 25)"
             );
             bail!("unknown or missing command")
         }
@@ -194,6 +198,29 @@ fn ensure_postgresql() -> Result<()> {
     )
 }
 
+/// `cargo xtask schemathesis [--max-examples N]`: the long run of the OpenAPI conformance
+/// test (docs/architecture.md §13), N generated cases per operation.
+fn schemathesis(args: &[String]) -> Result<()> {
+    let max_examples = match args {
+        [] => "100".to_string(),
+        [flag, n] if flag == "--max-examples" && n.parse::<u32>().is_ok_and(|n| n > 0) => n.clone(),
+        _ => bail!("usage: cargo xtask schemathesis [--max-examples N], N ≥ 1"),
+    };
+    let cli = venv::ensure_schemathesis()?;
+    run(cargo()
+        .args([
+            "test",
+            "-p",
+            "vguide-tests",
+            "--test",
+            "schemathesis",
+            "--",
+            "--nocapture",
+        ])
+        .env("VGUIDE_SCHEMATHESIS", &cli)
+        .env("VGUIDE_SCHEMATHESIS_MAX_EXAMPLES", max_examples))
+}
+
 fn test(args: &[String]) -> Result<()> {
     // `--full` also runs the tests marked `#[ignore]` (slow ones; none at the moment).
     let full = args.iter().any(|a| a == "--full");
@@ -206,7 +233,9 @@ fn test(args: &[String]) -> Result<()> {
     // The Panda and UR10 tests load their URDFs and meshes from here (docs/robots.md).
     let robot_data = robot_data::ensure_robot_data()?;
     // MuJoCo as the external robot of the bridge tests (tests/bridge/mujoco_plant.py).
-    let mujoco_python = mujoco::ensure_mujoco_python()?;
+    let mujoco_python = venv::ensure_mujoco_python()?;
+    // schemathesis against the served OpenAPI document (tests/tests/schemathesis.rs).
+    let schemathesis = venv::ensure_schemathesis()?;
     run(cargo().args(["fmt", "--all", "--", "--check"]))?;
     run(cargo().args([
         "clippy",
@@ -257,7 +286,8 @@ fn test(args: &[String]) -> Result<()> {
     }
     run(test
         .env("VGUIDE_ROBOT_DATA", &robot_data)
-        .env("VGUIDE_MUJOCO_PYTHON", &mujoco_python))?;
+        .env("VGUIDE_MUJOCO_PYTHON", &mujoco_python)
+        .env("VGUIDE_SCHEMATHESIS", &schemathesis))?;
     eprintln!("xtask> all checks passed");
     Ok(())
 }

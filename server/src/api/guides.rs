@@ -39,10 +39,12 @@ pub fn routes() -> Router<AppState> {
 
 /// Optimistic concurrency for edits.
 #[derive(Debug, Default, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct EditQuery {
     /// Fail with 409 unless the guide's latest version is this one. Without it the edit
     /// applies to the latest version at commit time.
+    #[param(minimum = 1)]
     pub base_version: Option<u32>,
 }
 
@@ -91,7 +93,7 @@ pub async fn list_guides(
 }
 
 /// The latest version of a guide.
-#[utoipa::path(get, path = "/api/v1/guides/{id}", tag = "guides", params(("id" = i64, Path)),
+#[utoipa::path(get, path = "/api/v1/guides/{id}", tag = "guides", params(("id" = i64, Path, minimum = 1)),
     responses((status = 200, body = GuideVersion), (status = 404, body = ErrorBody)))]
 pub async fn get_guide(
     State(state): State<AppState>,
@@ -101,7 +103,7 @@ pub async fn get_guide(
 }
 
 /// All versions of a guide (what changed, when).
-#[utoipa::path(get, path = "/api/v1/guides/{id}/versions", tag = "guides", params(("id" = i64, Path)),
+#[utoipa::path(get, path = "/api/v1/guides/{id}/versions", tag = "guides", params(("id" = i64, Path, minimum = 1)),
     responses((status = 200, body = Vec<VersionSummary>), (status = 404, body = ErrorBody)))]
 pub async fn list_versions(
     State(state): State<AppState>,
@@ -112,7 +114,7 @@ pub async fn list_versions(
 
 /// One version of a guide.
 #[utoipa::path(get, path = "/api/v1/guides/{id}/versions/{version}", tag = "guides",
-    params(("id" = i64, Path), ("version" = u32, Path)),
+    params(("id" = i64, Path, minimum = 1), ("version" = u32, Path, minimum = 1)),
     responses((status = 200, body = GuideVersion), (status = 404, body = ErrorBody)))]
 pub async fn get_version(
     State(state): State<AppState>,
@@ -123,7 +125,7 @@ pub async fn get_version(
 
 /// Delete a guide and all its versions; refused (409 `guide_in_use`, `details.sessions`) while
 /// a live session of this server has it attached.
-#[utoipa::path(delete, path = "/api/v1/guides/{id}", tag = "guides", params(("id" = i64, Path)),
+#[utoipa::path(delete, path = "/api/v1/guides/{id}", tag = "guides", params(("id" = i64, Path, minimum = 1)),
     responses((status = 204), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
 pub async fn delete_guide(
     State(state): State<AppState>,
@@ -136,7 +138,7 @@ pub async fn delete_guide(
 
 /// Replace key point `index` (a new version).
 #[utoipa::path(put, path = "/api/v1/guides/{id}/key_points/{index}", tag = "guides",
-    params(("id" = i64, Path), ("index" = usize, Path), EditQuery), request_body = KeyPoint,
+    params(("id" = i64, Path, minimum = 1), ("index" = usize, Path, maximum = 9_999), EditQuery), request_body = KeyPoint,
     responses((status = 201, body = GuideVersion), (status = 404, body = ErrorBody),
               (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn move_key_point(
@@ -151,7 +153,7 @@ pub async fn move_key_point(
 
 /// Insert a key point so that it becomes `index` (a new version).
 #[utoipa::path(post, path = "/api/v1/guides/{id}/key_points", tag = "guides",
-    params(("id" = i64, Path), EditQuery), request_body = InsertKeyPoint,
+    params(("id" = i64, Path, minimum = 1), EditQuery), request_body = InsertKeyPoint,
     responses((status = 201, body = GuideVersion), (status = 404, body = ErrorBody),
               (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn insert_key_point(
@@ -170,7 +172,7 @@ pub async fn insert_key_point(
 
 /// Delete key point `index` (a new version).
 #[utoipa::path(delete, path = "/api/v1/guides/{id}/key_points/{index}", tag = "guides",
-    params(("id" = i64, Path), ("index" = usize, Path), EditQuery),
+    params(("id" = i64, Path, minimum = 1), ("index" = usize, Path, maximum = 9_999), EditQuery),
     responses((status = 201, body = GuideVersion), (status = 404, body = ErrorBody),
               (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn delete_key_point(
@@ -184,7 +186,7 @@ pub async fn delete_key_point(
 
 /// Sec. 7.2 local refinement with a new portion (a new version).
 #[utoipa::path(post, path = "/api/v1/guides/{id}/refine", tag = "guides",
-    params(("id" = i64, Path), EditQuery), request_body = RefineRequest,
+    params(("id" = i64, Path, minimum = 1), EditQuery), request_body = RefineRequest,
     responses((status = 201, body = GuideVersion), (status = 404, body = ErrorBody),
               (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn refine(
@@ -204,7 +206,7 @@ pub async fn refine(
 
 /// Sec. 7.3 orientation refinement at s (a new version).
 #[utoipa::path(post, path = "/api/v1/guides/{id}/refine_orientation", tag = "guides",
-    params(("id" = i64, Path), EditQuery), request_body = RefineOrientationRequest,
+    params(("id" = i64, Path, minimum = 1), EditQuery), request_body = RefineOrientationRequest,
     responses((status = 201, body = GuideVersion), (status = 404, body = ErrorBody),
               (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn refine_orientation(
@@ -223,7 +225,7 @@ pub async fn refine_orientation(
 
 /// Make the key points of an earlier version the latest (a new version; undo/redo).
 #[utoipa::path(post, path = "/api/v1/guides/{id}/revert", tag = "guides",
-    params(("id" = i64, Path), EditQuery), request_body = RevertRequest,
+    params(("id" = i64, Path, minimum = 1), EditQuery), request_body = RevertRequest,
     responses((status = 201, body = GuideVersion), (status = 404, body = ErrorBody),
               (status = 409, body = ErrorBody)))]
 pub async fn revert(
@@ -241,24 +243,30 @@ pub async fn revert(
 
 /// Where to sample.
 #[derive(Debug, Default, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct SampleQuery {
     /// Number of samples uniform in s (2 ‥ 10 000).
+    #[param(minimum = 2, maximum = 10_000)]
     pub count: Option<usize>,
     /// Comma-separated s values (at most 10 000), m.
+    #[param(
+        pattern = r"^ *-?[0-9]+(\.[0-9]+)?([eE][+-]?[0-9]+)?( *, *-?[0-9]+(\.[0-9]+)?([eE][+-]?[0-9]+)?)* *$"
+    )]
     pub s: Option<String>,
     /// Version to sample (default: latest).
+    #[param(minimum = 1)]
     pub version: Option<u32>,
 }
 
 /// Most samples per request.
 pub const MAX_SAMPLES: usize = 10_000;
 
-/// The s values a sample query asks for, checked against `s_max` (400 naming the parameter).
+/// The s values a sample query asks for, checked against `s_max`: 400 naming the parameter
+/// if `s` does not parse, 422 naming it if the values are out of range or both are given
+/// (docs/architecture.md §6, "What the document promises").
 fn sample_points(q: &SampleQuery, s_max: f64) -> Result<Vec<f64>, ApiError> {
-    let field = |f: &str, m: String| {
-        ApiError::bad_request("invalid_query", m).with_details(serde_json::json!({ "field": f }))
-    };
+    let field = |f: &str, m: String| ApiError::field(f, m);
     let uniform = |n: usize| (0..n).map(|k| s_max * k as f64 / (n - 1) as f64).collect();
     match (q.count, &q.s) {
         (Some(_), Some(_)) => Err(field("count", "give `count` or `s`, not both".into())),
@@ -272,7 +280,10 @@ fn sample_points(q: &SampleQuery, s_max: f64) -> Result<Vec<f64>, ApiError> {
                 .split(',')
                 .map(|x| x.trim().parse::<f64>())
                 .collect::<Result<_, _>>()
-                .map_err(|_| field("s", "must be comma-separated numbers".into()))?;
+                .map_err(|_| {
+                    ApiError::bad_request("invalid_query", "`s` must be comma-separated numbers")
+                        .with_details(serde_json::json!({ "field": "s" }))
+                })?;
             if vals.len() > MAX_SAMPLES {
                 return Err(field("s", format!("at most {MAX_SAMPLES} values")));
             }
@@ -290,7 +301,7 @@ fn sample_points(q: &SampleQuery, s_max: f64) -> Result<Vec<f64>, ApiError> {
 
 /// Sample X_vm(s) and J_s(s).
 #[utoipa::path(get, path = "/api/v1/guides/{id}/samples", tag = "guides",
-    params(("id" = i64, Path), SampleQuery),
+    params(("id" = i64, Path, minimum = 1), SampleQuery),
     responses((status = 200, body = GuideSamples), (status = 400, body = ErrorBody),
               (status = 404, body = ErrorBody)))]
 pub async fn samples(
@@ -305,17 +316,19 @@ pub async fn samples(
 
 /// Which scenario to measure against.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct MetricsQuery {
     /// Scenario name (e.g. `contour`).
     pub scenario: String,
     /// Version (default: latest).
+    #[param(minimum = 1)]
     pub version: Option<u32>,
 }
 
 /// Sec. 8.3 metrics of a guide against a scenario's reference path.
 #[utoipa::path(get, path = "/api/v1/guides/{id}/metrics", tag = "guides",
-    params(("id" = i64, Path), MetricsQuery),
+    params(("id" = i64, Path, minimum = 1), MetricsQuery),
     responses((status = 200, body = GuideMetrics), (status = 404, body = ErrorBody)))]
 pub async fn metrics(
     State(state): State<AppState>,

@@ -5,6 +5,7 @@ use super::AppState;
 use super::error::ApiError;
 use super::error::ErrorBody;
 use super::extract::ApiPath;
+use super::openapi::ErrorResponses;
 use axum::Json;
 use axum::Router;
 use axum::extract::State;
@@ -48,7 +49,7 @@ use vguide_shared::protocol::{
         vguide_shared::protocol::ServerMessage, vguide_shared::protocol::ClientMessage,
         super::error::ErrorBody, super::error::ErrorObject,
     )),
-    modifiers(&Security),
+    modifiers(&Security, &ErrorResponses),
     tags(
         (name = "guides", description = "Guides and their immutable versions"),
         (name = "sessions", description = "Simulated arms with the guide controller"),

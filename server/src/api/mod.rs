@@ -9,6 +9,7 @@ pub mod forward;
 pub mod guides;
 pub mod host;
 pub mod meta;
+pub mod openapi;
 pub mod rate;
 pub mod sessions;
 pub mod teach;

@@ -451,7 +451,7 @@ pub async fn set_gains(
 
 /// Put the arm at rest in a configuration (default: the session's start pose).
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/reset", tag = "sessions", params(("id" = String, Path)),
-    request_body = ResetRequest, security(("operator_token" = [])),
+    request_body = Option<ResetRequest>, security(("operator_token" = [])),
     responses((status = 200, body = SessionState), (status = 422, body = ErrorBody)))]
 pub async fn reset(
     State(state): State<AppState>,

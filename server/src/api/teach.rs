@@ -23,7 +23,7 @@ pub fn routes() -> Router<AppState> {
 
 /// The record button (see the teaching workflow in the README).
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/record", tag = "teaching", params(("id" = String, Path)),
-    request_body = RecordRequest, security(("operator_token" = [])),
+    request_body = Option<RecordRequest>, security(("operator_token" = [])),
     responses((status = 200, body = RecordingState), (status = 409, body = ErrorBody)))]
 pub async fn record(
     State(state): State<AppState>,
@@ -35,7 +35,7 @@ pub async fn record(
 
 /// Finish the recording: build (phase 1), teach orientations (phase 2) or refine (portion).
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/record/finish", tag = "teaching", params(("id" = String, Path)),
-    request_body = FinishRequest, security(("operator_token" = [])),
+    request_body = Option<FinishRequest>, security(("operator_token" = [])),
     responses((status = 201, body = GuideVersion), (status = 409, body = ErrorBody),
               (status = 422, body = ErrorBody)))]
 pub async fn finish(

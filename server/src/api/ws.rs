@@ -15,7 +15,7 @@ use axum::extract::State;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
 use axum::http::{HeaderMap, StatusCode, header};
-use axum::response::Response;
+use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use futures_util::{SinkExt, StreamExt};
 use serde::Deserialize;
@@ -31,11 +31,13 @@ pub fn routes() -> axum::Router<AppState> {
 
 /// Query of the upgrade request.
 #[derive(Debug, Default, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct WsQuery {
     /// The operator token (observers omit it).
     pub token: Option<String>,
     /// Frame rate, 1 ‥ 250 Hz (default 60).
+    #[param(minimum = 1, maximum = 250)]
     pub rate_hz: Option<f64>,
 }
 
@@ -86,12 +88,18 @@ fn check_origin(state: &AppState, headers: &HeaderMap) -> Result<(), ApiError> {
 /// Upgrade to the session's WebSocket.
 #[utoipa::path(get, path = "/api/v1/sessions/{id}/ws", tag = "sessions", params(("id" = String, Path), WsQuery),
     responses((status = 101, description = "WebSocket (JSON text frames, see ServerMessage / ClientMessage)"),
-              (status = 403, body = super::error::ErrorBody), (status = 404, body = super::error::ErrorBody)))]
+              (status = 401, body = super::error::ErrorBody, description = "`unauthorized`: a wrong `token`"),
+              (status = 403, body = super::error::ErrorBody, description = "`forbidden`: an Origin this server does not serve"),
+              (status = 404, body = super::error::ErrorBody),
+              (status = 421, body = super::error::ErrorBody, description = "`session_elsewhere` (details.ws_url: the owner's) or `host_not_allowed`"),
+              (status = 422, body = super::error::ErrorBody, description = "`rate_hz` out of range"),
+              (status = 426, body = super::error::ErrorBody, description = "`not_a_websocket`: no `Upgrade: websocket` (the answer says `Upgrade: websocket`)")))]
 pub async fn upgrade(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
     ApiQuery(q): ApiQuery<WsQuery>,
     headers: HeaderMap,
+    fd: Option<axum::Extension<crate::net::ClientFd>>,
     ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> Result<Response, ApiError> {
     let s = state.sessions.get(&id)?;
@@ -102,12 +110,34 @@ pub async fn upgrade(
         s.authorize(q.token.as_deref())?;
     }
 
-    let ws = ws.map_err(|e| ApiError::new(e.status(), "not_a_websocket", e.body_text()))?;
+    let asked = headers
+        .get(header::UPGRADE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.eq_ignore_ascii_case("websocket"));
+    let ws = match ws {
+        Ok(ws) => ws,
+        // No upgrade asked for: 426 with `Upgrade: websocket` (RFC 9110 §15.5.22).
+        Err(e) if !asked => {
+            let mut r = ApiError::new(
+                StatusCode::UPGRADE_REQUIRED,
+                "not_a_websocket",
+                e.body_text(),
+            )
+            .into_response();
+            r.headers_mut().insert(
+                header::UPGRADE,
+                header::HeaderValue::from_static("websocket"),
+            );
+            return Ok(r);
+        }
+        // A broken handshake keeps axum's status (400, 405).
+        Err(e) => return Err(ApiError::new(e.status(), "not_a_websocket", e.body_text())),
+    };
     Ok(ws
         .max_message_size(MAX_MESSAGE_BYTES)
         // A frame's header that announces more is refused at once (1009), not buffered.
         .max_frame_size(MAX_MESSAGE_BYTES)
-        .on_upgrade(move |socket| run(state, s, socket, rate, access)))
+        .on_upgrade(move |socket| run(state, s, socket, rate, access, fd.map(|f| f.0))))
 }
 
 /// What the reader hands the writer: a message, or the close frame that ends the connection.
@@ -151,8 +181,29 @@ fn text(msg: &ServerMessage) -> Message {
     ))
 }
 
-async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, access: Access) {
+/// A state frame is written only while at most this many bytes wait unsent in the socket:
+/// none, so a frame is queued only behind what the peer's receive window holds — latest
+/// value, never a backlog (docs/architecture.md §13). With 4 KiB (two frames) a slow reader's
+/// frames were 390 ms old, with 0 at most 200 ms (`tests/tests/ws.rs`).
+const MAX_UNSENT_BYTES: usize = 0;
+
+async fn run(
+    state: AppState,
+    s: Arc<Session>,
+    socket: WebSocket,
+    rate: f64,
+    access: Access,
+    fd: Option<crate::net::ClientFd>,
+) {
     state.metrics.ws_clients.fetch_add(1, Ordering::Relaxed);
+    // Without the socket (a test router) or its options, frames are written ungated.
+    let fd = fd.filter(|&fd| match crate::net::tune_websocket(fd) {
+        Ok(()) => true,
+        Err(e) => {
+            tracing::warn!(error = %e, "cannot tune this WebSocket's socket; its frames are not gated");
+            false
+        }
+    });
     let (mut sink, mut stream) = socket.split();
     let (rate_tx, mut rate_rx) = watch::channel(rate);
     let (reply_tx, mut reply_rx) = mpsc::channel::<Reply>(32);
@@ -212,6 +263,10 @@ async fn run(state: AppState, s: Arc<Session>, socket: WebSocket, rate: f64, acc
                     }
                     // Unchanged state (a paused manual session) is re-sent once a second.
                     if snap.tick == last_tick && last_sent.elapsed() < Duration::from_secs(1) {
+                        continue;
+                    }
+                    // A slow reader: skip this frame (counted at the next one sent, below).
+                    if fd.and_then(crate::net::unsent_bytes).is_some_and(|n| n > MAX_UNSENT_BYTES) {
                         continue;
                     }
                     let expected = (last_sent.elapsed().as_secs_f64() * *rate_rx.borrow()).floor() as u64;

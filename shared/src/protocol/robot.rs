@@ -15,6 +15,7 @@ pub struct RobotShape {
     /// `box`, `cylinder` (along local z) or `sphere`.
     pub shape: String,
     /// Box: full sizes; cylinder: [radius, length, 0]; sphere: [radius, 0, 0], m.
+    #[cfg_attr(feature = "openapi", schema(min_items = 3, max_items = 3))]
     pub size_m: [f64; 3],
     /// Linear RGBA.
     pub rgba: [f32; 4],
@@ -113,8 +114,11 @@ pub struct Scenario {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ReferenceSample {
+    #[cfg_attr(feature = "openapi", schema(min_items = 3, max_items = 3))]
     pub position: [f64; 3],
+    #[cfg_attr(feature = "openapi", schema(min_items = 3, max_items = 3))]
     pub tangent: [f64; 3],
+    #[cfg_attr(feature = "openapi", schema(min_items = 4, max_items = 4))]
     pub orientation: [f64; 4],
 }
 
@@ -122,8 +126,11 @@ pub struct ReferenceSample {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Board {
+    #[cfg_attr(feature = "openapi", schema(min_items = 3, max_items = 3))]
     pub center: [f64; 3],
+    #[cfg_attr(feature = "openapi", schema(min_items = 3, max_items = 3))]
     pub size_m: [f64; 3],
+    #[cfg_attr(feature = "openapi", schema(min_items = 4, max_items = 4))]
     pub orientation: [f64; 4],
 }
 
