@@ -15,3 +15,37 @@ pub fn tune_current_thread() {
 /// No tuning off Linux.
 #[cfg(not(target_os = "linux"))]
 pub fn tune_current_thread() {}
+
+/// Sets the calling thread's nice value (Linux applies `PRIO_PROCESS` to a thread id, so this
+/// changes one thread, not the process). Raising one's own nice value needs no privilege.
+#[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
+pub fn set_current_thread_nice(nice: i32) -> std::io::Result<()> {
+    // SAFETY: gettid and setpriority take plain integers and touch no memory of ours.
+    let rc = unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, nice)
+    };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// The calling thread's nice value (the compute pool's test).
+#[cfg(all(test, target_os = "linux"))]
+#[allow(unsafe_code)]
+pub fn current_thread_nice() -> i32 {
+    // SAFETY: as above; getpriority only reads the thread's scheduling attributes.
+    unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        libc::getpriority(libc::PRIO_PROCESS, tid)
+    }
+}
+
+/// Thread priorities are left alone off Linux.
+#[cfg(not(target_os = "linux"))]
+pub fn set_current_thread_nice(_nice: i32) -> std::io::Result<()> {
+    Ok(())
+}

@@ -5,6 +5,8 @@
 //! - Finding 9: the heavy work runs on the bounded blocking pool (`compute.rs`), so `/healthz`
 //!   keeps answering. Asserted: every probe answered 200 within 1 s (the latencies, printed,
 //!   are a benchmark's figure; README "Performance").
+//!   A viewer of a realtime session at 60 Hz keeps getting frames (at least half of them;
+//!   their ages are printed).
 //! - Finding 10: memory is given back. Asserted: the server's resident set is under 200 MB
 //!   within 10 s of the load's end (it held ~1.7 GB before the fix).
 
@@ -88,6 +90,44 @@ async fn heavy_requests_leave_healthz_answering_and_memory_returned() {
             lat_ms
         })
     };
+    // A viewer of a realtime session, its frames' ages measured for as long as the load runs.
+    let r = http
+        .post(format!("{base}/api/v1/sessions"))
+        .header("content-type", "application/json")
+        .body(json!({ "clock": "realtime" }).to_string())
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let session: Value = serde_json::from_str(&r.text().await.unwrap()).unwrap();
+    let ws_url = format!("{}?rate_hz=60", session["ws_url"].as_str().unwrap());
+    let viewer = {
+        let done = done.clone();
+        let (mut ws, _) = tokio_tungstenite::connect_async(ws_url.as_str())
+            .await
+            .expect("WebSocket");
+        tokio::spawn(async move {
+            use futures_util::StreamExt;
+            let mut age_ms = Vec::new();
+            while !done.load(Ordering::Relaxed) {
+                let msg = tokio::time::timeout(Duration::from_secs(1), ws.next()).await;
+                let Ok(Some(Ok(msg))) = msg else {
+                    panic!("no WebSocket frame within 1 s: {msg:?}");
+                };
+                let Ok(text) = msg.into_text() else { continue };
+                let v: Value = serde_json::from_str(&text).unwrap();
+                if v["type"] == "state" {
+                    let now_ms = std::time::SystemTime::now()
+                        .duration_since(std::time::UNIX_EPOCH)
+                        .unwrap()
+                        .as_secs_f64()
+                        * 1e3;
+                    age_ms.push(now_ms - v["server_time_ms"].as_f64().unwrap());
+                }
+            }
+            age_ms
+        })
+    };
     let t0 = Instant::now();
     let gate = Arc::new(tokio::sync::Semaphore::new(40));
     let mut tasks = Vec::new();
@@ -109,14 +149,25 @@ async fn heavy_requests_leave_healthz_answering_and_memory_returned() {
     let peak = memory_mb(pid, "VmHWM:");
     done.store(true, Ordering::Relaxed);
     let mut lat_ms = prober.await.unwrap();
+    let mut age_ms = viewer.await.unwrap();
     eprintln!(
         "200 × 10 000 samples ({:.0} MB of JSON) in {load_s:.1} s; /healthz × {}: p50 {:.1} ms, \
-         p99 {:.1} ms, max {:.1} ms",
+         p99 {:.1} ms, max {:.1} ms; WS state frames × {}: age p50 {:.1} ms, p99 {:.1} ms, \
+         max {:.1} ms",
         bytes as f64 / 1e6,
         lat_ms.len(),
         pct(&mut lat_ms, 0.5),
         pct(&mut lat_ms, 0.99),
-        pct(&mut lat_ms, 1.0)
+        pct(&mut lat_ms, 1.0),
+        age_ms.len(),
+        pct(&mut age_ms, 0.5),
+        pct(&mut age_ms, 0.99),
+        pct(&mut age_ms, 1.0)
+    );
+    assert!(
+        age_ms.len() as f64 >= 30.0 * load_s,
+        "{} frames in {load_s:.1} s at 60 Hz",
+        age_ms.len()
     );
 
     // Memory: back under 200 MB once the load is over.

@@ -5,8 +5,10 @@
 use crate::guide::{KeyPoint, Parameterization, Pose};
 use serde::{Deserialize, Serialize};
 
+mod export;
 mod plant;
 mod robot;
+pub use export::{ExportKeyPoint, GUIDE_EXPORT_FORMAT, GUIDE_EXPORT_FORMAT_VERSION, GuideExport};
 pub use plant::{BridgeCommandKind, BridgeEndpoint, BridgeStatus, PlantKind};
 pub use robot::{
     Board, ReferenceSample, RobotDescription, RobotInfo, RobotJoint, RobotShape, Scenario,

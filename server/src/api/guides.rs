@@ -25,6 +25,10 @@ pub fn routes() -> Router<AppState> {
         .route("/guides/{id}", get(get_guide).delete(delete_guide))
         .route("/guides/{id}/versions", get(list_versions))
         .route("/guides/{id}/versions/{version}", get(get_version))
+        .route(
+            "/guides/{id}/versions/{version}/export",
+            get(super::export::export_version),
+        )
         .route("/guides/{id}/key_points", post(insert_key_point))
         .route(
             "/guides/{id}/key_points/{index}",
@@ -308,10 +312,19 @@ pub async fn samples(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<i64>,
     ApiQuery(q): ApiQuery<SampleQuery>,
-) -> Result<Json<GuideSamples>, ApiError> {
+) -> Result<Response, ApiError> {
     let g = state.guides.load(id, q.version).await?;
     let s = sample_points(&q, g.active.spline.s_max())?;
-    Ok(Json(state.guides.sample(&g, s).await?))
+    let samples = state.guides.sample(&g, s).await?;
+    // Up to ~3 MB of JSON: written on the compute pool, not on an async worker (finding 9).
+    let body = state
+        .guides
+        .compute()
+        .run(move || serde_json::to_vec(&samples))
+        .await
+        .map_err(|e| ApiError::internal(e.to_string()))?
+        .map_err(|e| ApiError::internal(format!("could not write the samples: {e}")))?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
 }
 
 /// Which scenario to measure against.

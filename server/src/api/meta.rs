@@ -36,7 +36,7 @@ use vguide_shared::protocol::{
         super::guides::list_versions, super::guides::get_version, super::guides::delete_guide,
         super::guides::move_key_point, super::guides::insert_key_point, super::guides::delete_key_point,
         super::guides::refine, super::guides::refine_orientation, super::guides::revert,
-        super::guides::samples, super::guides::metrics,
+        super::guides::samples, super::guides::metrics, super::export::export_version,
         super::sessions::create_session, super::sessions::list_sessions, super::sessions::get_session,
         super::sessions::session_info, instances,
         super::sessions::delete_session, super::sessions::step, super::sessions::set_mode,

@@ -4,6 +4,7 @@
 //! `main` serves and that tests start on an ephemeral port.
 
 pub mod error;
+pub mod export;
 pub mod extract;
 pub mod forward;
 pub mod guides;

@@ -10,6 +10,7 @@
 
 mod cache;
 mod error;
+pub mod export;
 
 pub use cache::{CACHE_KEY_POINTS, SplineCache};
 pub use error::GuidesError;
@@ -136,14 +137,28 @@ impl Guides {
         }
     }
 
-    /// A version (or the latest) with its built spline.
+    /// A version (or the latest) with its built spline. The latest is looked up by number
+    /// first, so a cached guide costs one integer query, not a parse of its key points on
+    /// an async worker (issue 12, finding 9).
     pub async fn load(&self, id: i64, version: Option<u32>) -> Result<BuiltGuide, GuidesError> {
-        if let Some(v) = version
+        let number = match version {
+            Some(v) => Some(v),
+            None => self.storage.latest_version_number(id).await?,
+        };
+        if let Some(v) = number
             && let Some(b) = self.cache.get((id, v))
         {
             return Ok(b);
         }
-        let v = self.version_or_latest(id, version).await?;
+        let v = match (number, version) {
+            (Some(n), Some(_)) => self.version(id, n).await?,
+            // Deleted between the two queries: gone, like a guide that never was.
+            (Some(n), None) => self.version(id, n).await.map_err(|e| match e {
+                GuidesError::VersionNotFound { .. } => GuidesError::NotFound { id },
+                other => other,
+            })?,
+            (None, _) => return Err(GuidesError::NotFound { id }),
+        };
         self.built(v).await
     }
 

@@ -240,6 +240,10 @@ pub trait Storage: Send + Sync {
     fn latest(&self, id: i64) -> Fut<'_, Option<GuideVersion>>;
     /// One version of a guide.
     fn version(&self, id: i64, version: u32) -> Fut<'_, Option<GuideVersion>>;
+    /// The number of a guide's latest version (None if the guide does not exist): one
+    /// integer, so a reader can find the built spline in the cache without loading and
+    /// parsing the key points.
+    fn latest_version_number(&self, id: i64) -> Fut<'_, Option<u32>>;
     /// All guides, by id.
     fn list_guides(&self) -> Fut<'_, Vec<GuideSummary>>;
     /// All versions of a guide (None if the guide does not exist).

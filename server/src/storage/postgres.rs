@@ -292,6 +292,17 @@ impl Storage for PostgresStorage {
         })
     }
 
+    fn latest_version_number(&self, id: i64) -> Fut<'_, Option<u32>> {
+        call(async move {
+            let n: Option<i32> =
+                sqlx::query_scalar("SELECT MAX(version) FROM guide_versions WHERE guide_id = $1")
+                    .bind(id)
+                    .fetch_one(&self.pool)
+                    .await?;
+            n.map(|n| version_number(n.into())).transpose()
+        })
+    }
+
     fn version(&self, id: i64, version: u32) -> Fut<'_, Option<GuideVersion>> {
         call(async move {
             let Some(version) = pg_version(version) else {

@@ -248,6 +248,17 @@ impl Storage for SqliteStorage {
         })
     }
 
+    fn latest_version_number(&self, id: i64) -> Fut<'_, Option<u32>> {
+        Box::pin(async move {
+            let n: Option<i64> =
+                sqlx::query_scalar("SELECT MAX(version) FROM guide_versions WHERE guide_id = ?")
+                    .bind(id)
+                    .fetch_one(&self.pool)
+                    .await?;
+            n.map(version_number).transpose()
+        })
+    }
+
     fn version(&self, id: i64, version: u32) -> Fut<'_, Option<GuideVersion>> {
         Box::pin(async move {
             let q = format!(
