@@ -9,6 +9,7 @@
 //! bit; bad parameters are 4xx JSON errors naming the parameter.
 
 use anyhow::Result;
+use std::f64::consts::FRAC_1_SQRT_2;
 use nalgebra::{UnitQuaternion, Vector3};
 use reqwest::StatusCode;
 use serde_json::{Value, json};
@@ -22,7 +23,7 @@ fn key_points() -> Value {
         { "position": [0.48, -0.10, 0.36], "orientation": [0.0, 0.9659258, 0.258819, 0.0] },
         { "position": [0.52, 0.02, 0.40], "orientation": [0.0, 0.8660254, 0.5, 0.0] },
         { "position": [0.50, 0.12, 0.34], "orientation": [0.0, 0.7933533, 0.5, 0.3474395] },
-        { "position": [0.42, 0.20, 0.30], "orientation": [0.0, 0.7071068, 0.7071068, 0.0] }
+        { "position": [0.42, 0.20, 0.30], "orientation": [0.0, FRAC_1_SQRT_2, FRAC_1_SQRT_2, 0.0] }
     ])
 }
 
