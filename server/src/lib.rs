@@ -15,6 +15,7 @@ pub mod bridge;
 pub mod compute;
 pub mod config;
 pub mod control;
+pub mod foxglove;
 pub mod guides;
 pub mod metrics;
 pub mod net;

@@ -9,10 +9,10 @@
 //! bit; bad parameters are 4xx JSON errors naming the parameter.
 
 use anyhow::Result;
-use std::f64::consts::FRAC_1_SQRT_2;
 use nalgebra::{UnitQuaternion, Vector3};
 use reqwest::StatusCode;
 use serde_json::{Value, json};
+use std::f64::consts::FRAC_1_SQRT_2;
 use vguide_shared::protocol::{GuideExport, GuideSamples};
 use vguide_tests::TestServer;
 
@@ -305,6 +305,118 @@ async fn bad_export_parameters_are_named() -> Result<()> {
         "{}",
         r.json
     );
+    srv.stop().await?;
+    Ok(())
+}
+
+/// `format=mcap`, read back by Foxglove's `mcap` library (PyPI, `target/venv-mcap`, made by
+/// `cargo xtask test`; `VGUIDE_MCAP_PYTHON`), every message validated against the JSON
+/// Schema its channel carries: the same numbers as the JSON export, Foxglove's schema names.
+#[tokio::test]
+async fn mcap_export_reads_back_with_the_mcap_library() -> Result<()> {
+    let python = std::env::var_os("VGUIDE_MCAP_PYTHON").ok_or_else(|| {
+        anyhow::anyhow!(
+            "VGUIDE_MCAP_PYTHON is not set: run `cargo xtask test` (it installs the mcap reader \
+             into target/venv-mcap), or point it at a python with `mcap` and `jsonschema`"
+        )
+    })?;
+    let srv = TestServer::spawn().await?;
+    let id = srv.api().create_guide("curve, mcap", &key_points()).await?["id"]
+        .as_i64()
+        .unwrap();
+    let path = format!("/api/v1/guides/{id}/versions/1/export?step_m=0.002");
+    let (_, _, body) = get_raw(&srv.base, &path).await?;
+    let e: GuideExport = serde_json::from_str(&body)?;
+    let r = reqwest::get(format!("{}{path}&format=mcap", srv.base)).await?;
+    assert_eq!(r.status(), 200);
+    assert_eq!(r.headers()["content-type"], "application/x-mcap");
+    assert_eq!(
+        r.headers()["content-disposition"],
+        format!("attachment; filename=\"guide-{id}-v1.mcap\"").as_str()
+    );
+    let bytes = r.bytes().await?;
+    let dir = tempfile::tempdir()?;
+    let file = dir.path().join("guide.mcap");
+    std::fs::write(&file, &bytes)?;
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("mcap/read_mcap.py");
+    let out = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(&file)
+        .output()?;
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: Value = serde_json::from_slice(&out.stdout)?;
+    eprintln!(
+        "MCAP export: {} bytes ({} samples), chunks {}, compression {}",
+        bytes.len(),
+        e.samples.len(),
+        m["chunk_count"],
+        m["compression"]
+    );
+    assert_eq!(m["invalid"], json!([]), "schema violations");
+    assert!(
+        m["library"].as_str().unwrap().starts_with("vguide "),
+        "{}",
+        m["library"]
+    );
+    assert_eq!(m["has_summary"], true);
+    assert_eq!(m["message_count"], 3);
+    assert_eq!(m["compression"], json!(["zstd"]));
+    for (topic, schema) in [
+        ("/guide", "vguide.GuideExport"),
+        ("/guide/scene", "foxglove.SceneUpdate"),
+        ("/guide/poses", "foxglove.PosesInFrame"),
+    ] {
+        let c = &m["channels"][topic];
+        assert_eq!(c["schema_name"], schema, "{topic}");
+        assert_eq!(c["schema_encoding"], "jsonschema", "{topic}");
+        assert_eq!(c["message_encoding"], "json", "{topic}");
+        assert_eq!(c["count"], 1, "{topic}");
+    }
+    let meta = &m["metadata"][0];
+    assert_eq!(meta["name"], "vguide.guide_export");
+    assert_eq!(meta["metadata"]["id"], id.to_string());
+    assert_eq!(meta["metadata"]["parameterization"], "arc_length");
+
+    // The export itself, bit for bit.
+    let msg = |topic: &str| m["messages"][topic][0].clone();
+    let guide: GuideExport = serde_json::from_value(msg("/guide")["data"].clone())?;
+    assert_eq!(guide, e);
+    // All three at the version's creation time.
+    let t = msg("/guide")["log_time"].as_u64().unwrap();
+    assert!(t > 1_700_000_000_000_000_000, "log_time {t}");
+    assert_eq!(msg("/guide/scene")["log_time"], t);
+    assert_eq!(msg("/guide/poses")["log_time"], t);
+    // Foxglove's poses: {x, y, z, w} quaternions, the samples' [w, x, y, z].
+    let poses = msg("/guide/poses")["data"]["poses"]
+        .as_array()
+        .unwrap()
+        .clone();
+    assert_eq!(poses.len(), e.samples.len());
+    for (p, s) in poses.iter().zip(&e.samples) {
+        let pos = &p["position"];
+        assert_eq!(
+            [pos["x"].as_f64(), pos["y"].as_f64(), pos["z"].as_f64()],
+            s.position.map(Some)
+        );
+        let q = &p["orientation"];
+        let wxyz = [&q["w"], &q["x"], &q["y"], &q["z"]].map(|v| v.as_f64().unwrap());
+        assert_eq!(wxyz, s.orientation);
+    }
+    // The scene: the path as a line strip through the samples, key points as spheres.
+    let entity = &msg("/guide/scene")["data"]["entities"][0];
+    assert_eq!(entity["frame_id"], "world");
+    let line = &entity["lines"][0];
+    assert_eq!(line["type"], 0);
+    assert_eq!(line["points"].as_array().unwrap().len(), e.samples.len());
+    let spheres = entity["spheres"].as_array().unwrap();
+    assert_eq!(spheres.len(), e.key_points.len());
+    for (s, k) in spheres.iter().zip(&e.key_points) {
+        assert_eq!(s["pose"]["position"]["x"].as_f64(), Some(k.position[0]));
+    }
     srv.stop().await?;
     Ok(())
 }

@@ -236,6 +236,8 @@ fn test(args: &[String]) -> Result<()> {
     let mujoco_python = venv::ensure_mujoco_python()?;
     // schemathesis against the served OpenAPI document (tests/tests/schemathesis.rs).
     let schemathesis = venv::ensure_schemathesis()?;
+    // Foxglove's MCAP reader, for the MCAP export test (tests/mcap/read_mcap.py).
+    let mcap_python = venv::ensure_mcap_python()?;
     run(cargo().args(["fmt", "--all", "--", "--check"]))?;
     run(cargo().args([
         "clippy",
@@ -287,7 +289,8 @@ fn test(args: &[String]) -> Result<()> {
     run(test
         .env("VGUIDE_ROBOT_DATA", &robot_data)
         .env("VGUIDE_MUJOCO_PYTHON", &mujoco_python)
-        .env("VGUIDE_SCHEMATHESIS", &schemathesis))?;
+        .env("VGUIDE_SCHEMATHESIS", &schemathesis)
+        .env("VGUIDE_MCAP_PYTHON", &mcap_python))?;
     eprintln!("xtask> all checks passed");
     Ok(())
 }

@@ -7,6 +7,9 @@
 //! - schemathesis (`target/venv-schemathesis/`): `tests/tests/schemathesis.rs` runs it
 //!   against the served OpenAPI document (docs/architecture.md §13); the tests find it in
 //!   `VGUIDE_SCHEMATHESIS`.
+//! - the `mcap` reader and `jsonschema` (`target/venv-mcap/`): `tests/tests/export.rs` reads
+//!   vguide's MCAP files with them (`tests/mcap/read_mcap.py`); the tests find the
+//!   interpreter in `VGUIDE_MCAP_PYTHON`.
 
 use crate::{apt_install, root, run};
 use anyhow::{Context, Result};
@@ -17,6 +20,8 @@ use std::process::Command;
 const MUJOCO: [&str; 2] = ["mujoco==4.0.1", "numpy"];
 /// schemathesis, pinned so a new release's checks do not change CI's verdict unannounced.
 const SCHEMATHESIS: [&str; 1] = ["schemathesis==4.32.5"];
+/// Foxglove's MCAP reader and a JSON Schema validator, the outside readers of vguide's MCAP.
+const MCAP: [&str; 2] = ["mcap==1.6.0", "jsonschema==4.26.0"];
 /// Written into a venv once its packages are installed; holds them, one per line.
 const STAMP: &str = ".vguide-installed";
 
@@ -33,6 +38,11 @@ pub(crate) fn ensure_schemathesis() -> Result<PathBuf> {
         "the OpenAPI conformance test",
     )?;
     Ok(python.with_file_name("schemathesis"))
+}
+
+/// `target/venv-mcap/bin/python`, with [`MCAP`] installed.
+pub(crate) fn ensure_mcap_python() -> Result<PathBuf> {
+    ensure_venv("venv-mcap", &MCAP, "the MCAP reader tests")
 }
 
 /// Creates `target/<name>/` and pip-installs `packages` into it unless its stamp file says

@@ -1,10 +1,10 @@
 //! `GET /api/v1/guides/{id}/versions/{version}/export`: a guide version for other controllers,
-//! as JSON or CSV (docs/export.md). The sampling and the writing run on the compute pool.
+//! as JSON, CSV or MCAP (docs/export.md). The sampling and the writing run on the compute pool.
 
 use super::AppState;
 use super::error::{ApiError, ErrorBody};
 use super::extract::{ApiPath, ApiQuery};
-use crate::guides::export::{export, export_s_values, to_csv};
+use crate::guides::export::{export, export_s_values, to_csv, to_mcap};
 use axum::extract::State;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
@@ -20,6 +20,8 @@ pub enum ExportFormat {
     Json,
     /// The same rows as CSV (`text/csv`), three `#` comment lines and a header first.
     Csv,
+    /// An MCAP file (`application/x-mcap`): the export, a Foxglove scene and poses.
+    Mcap,
 }
 
 /// What to export.
@@ -27,7 +29,7 @@ pub enum ExportFormat {
 #[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct ExportQuery {
-    /// `json` (default) or `csv`.
+    /// `json` (default), `csv` or `mcap`.
     pub format: Option<ExportFormat>,
     /// Spacing of the samples in s, m (default 0.005; 0.0001 ‥ 1, at most 100 000 samples).
     #[param(minimum = 0.0001, maximum = 1.0)]
@@ -43,7 +45,8 @@ pub const DEFAULT_STEP_M: f64 = 0.005;
     params(("id" = i64, Path, minimum = 1), ("version" = u32, Path, minimum = 1), ExportQuery),
     responses(
         (status = 200, description = "The export; `Content-Disposition: attachment`",
-         content((GuideExport = "application/json"), (String = "text/csv"))),
+         content((GuideExport = "application/json"), (String = "text/csv"),
+                 (Vec<u8> = "application/x-mcap"))),
         (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
         (status = 422, body = ErrorBody)))]
 pub async fn export_version(
@@ -63,6 +66,7 @@ pub async fn export_version(
             match format {
                 ExportFormat::Json => serde_json::to_vec(&e).map_err(|e| e.to_string()),
                 ExportFormat::Csv => Ok(to_csv(&e).into_bytes()),
+                ExportFormat::Mcap => to_mcap(&e, &g.version.created_at).map_err(|e| e.to_string()),
             }
         })
         .await
@@ -71,6 +75,7 @@ pub async fn export_version(
     let (mime, ext) = match format {
         ExportFormat::Json => ("application/json", "json"),
         ExportFormat::Csv => ("text/csv; charset=utf-8", "csv"),
+        ExportFormat::Mcap => ("application/x-mcap", "mcap"),
     };
     let disposition = format!("attachment; filename=\"guide-{id}-v{version}.{ext}\"");
     Ok((

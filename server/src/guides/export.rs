@@ -148,6 +148,145 @@ pub fn to_csv(e: &GuideExport) -> String {
     out
 }
 
+/// The MCAP topics of an export (docs/export.md, "MCAP").
+pub const MCAP_TOPICS: [&str; 3] = ["/guide", "/guide/scene", "/guide/poses"];
+
+/// The MCAP form: one message on each of [`MCAP_TOPICS`], all JSON-encoded and stamped with
+/// the version's creation time: `/guide` the whole [`GuideExport`] (schema
+/// `vguide.GuideExport`), `/guide/scene` a `foxglove.SceneUpdate` (the path as a line strip,
+/// the key points as spheres, frame `world`), `/guide/poses` a `foxglove.PosesInFrame` of the
+/// samples. Chunked, zstd-compressed, with a summary, and a `vguide.guide_export` metadata
+/// record with the parameters.
+pub fn to_mcap(e: &GuideExport, created_at: &str) -> Result<Vec<u8>, mcap::McapError> {
+    use crate::foxglove;
+    use std::collections::BTreeMap;
+    // The store writes RFC 3339; a time it cannot read is the epoch (the file stays valid).
+    let ns =
+        time::OffsetDateTime::parse(created_at, &time::format_description::well_known::Rfc3339)
+            .map(|t| t.unix_timestamp_nanos().clamp(0, u64::MAX as i128) as u64)
+            .unwrap_or(0);
+    let opts = mcap::WriteOptions::new()
+        .library(concat!("vguide ", env!("CARGO_PKG_VERSION")))
+        .compression(Some(mcap::Compression::Zstd));
+    let mut w = opts.create(std::io::Cursor::new(Vec::new()))?;
+    let params: BTreeMap<String, String> = [
+        ("id", e.id.to_string()),
+        ("version", e.version.to_string()),
+        ("name", e.name.clone()),
+        ("parameterization", e.parameterization.as_str().to_string()),
+        ("lever_arm_m", e.lever_arm_m.to_string()),
+        ("s_max", e.s_max.to_string()),
+        ("step_m", e.step_m.to_string()),
+        ("quaternion_order", e.quaternion_order.clone()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    w.write_metadata(&mcap::records::Metadata {
+        name: GUIDE_EXPORT_FORMAT.into(),
+        metadata: params,
+    })?;
+    let positions: Vec<[f64; 3]> = e.samples.iter().map(|p| p.position).collect();
+    let label = format!("guide {} v{}: {}", e.id, e.version, e.name);
+    let scene = foxglove::scene_update(vec![foxglove::scene_entity(
+        ns,
+        "world",
+        &format!("guide-{}-v{}", e.id, e.version),
+        vec![foxglove::line_strip(
+            &positions,
+            0.004,
+            [0.2, 0.6, 1.0, 1.0],
+        )],
+        e.key_points
+            .iter()
+            .map(|k| foxglove::sphere(&k.position, 0.012, [1.0, 0.6, 0.1, 1.0]))
+            .collect(),
+        &[("label", label)],
+    )]);
+    let poses = foxglove::poses_in_frame(
+        ns,
+        "world",
+        e.samples
+            .iter()
+            .map(|p| foxglove::pose(&p.position, &p.orientation))
+            .collect(),
+    );
+    let guide = serde_json::to_value(e).map_err(std::io::Error::other)?;
+    let messages = [
+        (
+            MCAP_TOPICS[0],
+            "vguide.GuideExport",
+            guide_export_schema(),
+            guide,
+        ),
+        (
+            MCAP_TOPICS[1],
+            "foxglove.SceneUpdate",
+            foxglove::schema("foxglove.SceneUpdate"),
+            scene,
+        ),
+        (
+            MCAP_TOPICS[2],
+            "foxglove.PosesInFrame",
+            foxglove::schema("foxglove.PosesInFrame"),
+            poses,
+        ),
+    ];
+    for (topic, schema_name, schema, msg) in messages {
+        let schema = serde_json::to_vec(&schema).map_err(std::io::Error::other)?;
+        let schema_id = w.add_schema(schema_name, "jsonschema", &schema)?;
+        let channel_id = w.add_channel(schema_id, topic, "json", &BTreeMap::new())?;
+        let data = serde_json::to_vec(&msg).map_err(std::io::Error::other)?;
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: 0,
+            log_time: ns,
+            publish_time: ns,
+        };
+        w.write_to_known_channel(&header, &data)?;
+    }
+    w.finish()?;
+    Ok(w.into_inner().into_inner())
+}
+
+/// JSON Schema of [`GuideExport`] as it is written on the `/guide` channel.
+fn guide_export_schema() -> Option<serde_json::Value> {
+    use serde_json::json;
+    let num = json!({ "type": "number" });
+    let fixed = |n: usize| json!({ "type": "array", "items": num, "minItems": n, "maxItems": n });
+    let point = |extra: &[(&str, serde_json::Value)]| {
+        let mut props = json!({ "s": num, "t": num, "position": fixed(3),
+            "orientation": fixed(4), "jacobian": fixed(6) });
+        for (k, v) in extra {
+            props[*k] = v.clone();
+        }
+        json!({ "type": "object", "properties": props,
+                "required": ["s", "t", "position", "orientation", "jacobian"] })
+    };
+    Some(json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "vguide.GuideExport",
+        "description": "A vguide guide version as dense samples and key points (docs/export.md). \
+                        Quaternions [w, x, y, z]; J_s = [dp/ds; ω/ds]; metres, radians.",
+        "type": "object",
+        "properties": {
+            "format": { "const": GUIDE_EXPORT_FORMAT },
+            "format_version": { "type": "integer" },
+            "id": { "type": "integer" }, "version": { "type": "integer" },
+            "name": { "type": "string" },
+            "parameterization": { "enum": ["arc_length", "chord"] },
+            "lever_arm_m": num, "s_max": num, "step_m": num,
+            "quaternion_order": { "const": "wxyz" },
+            "key_points": { "type": "array",
+                            "items": point(&[("index", json!({ "type": "integer" }))]) },
+            "samples": { "type": "array", "items": point(&[]) },
+        },
+        "required": ["format", "format_version", "id", "version", "name", "parameterization",
+                     "lever_arm_m", "s_max", "step_m", "quaternion_order", "key_points",
+                     "samples"],
+    }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
