@@ -109,6 +109,17 @@ pub struct Config {
     /// (docs/bridge.md).
     #[arg(long, env = "VGUIDE_BRIDGE_BIND", default_value = "127.0.0.1")]
     pub bridge_bind: std::net::IpAddr,
+    /// Folder of the session recordings (MCAP, docs/recordings.md; default: `recordings/`
+    /// beside the SQLite database, or `./vguide-recordings` with Postgres).
+    #[arg(long, env = "VGUIDE_RECORDINGS_DIR")]
+    pub recordings_dir: Option<PathBuf>,
+    /// Longest session recording, s of session time (it stops itself there).
+    #[arg(long, env = "VGUIDE_MAX_RECORDING_S", default_value_t = 3600)]
+    pub max_recording_s: u64,
+    /// Disk budget of all recordings, MB: a recording stops when the folder reaches it, and
+    /// none starts while it is full.
+    #[arg(long, env = "VGUIDE_RECORDINGS_BUDGET_MB", default_value_t = 2048)]
+    pub recordings_budget_mb: u64,
 }
 
 impl Config {
@@ -117,6 +128,29 @@ impl Config {
         self.database_url
             .clone()
             .unwrap_or_else(|| format!("sqlite://{}", self.db.display()))
+    }
+
+    /// The recordings folder in effect (`--recordings-dir`, else beside the database).
+    pub fn recordings_dir(&self) -> PathBuf {
+        if let Some(d) = &self.recordings_dir {
+            return d.clone();
+        }
+        let url = self.database_url();
+        match url.strip_prefix("sqlite://") {
+            Some(path) => {
+                let path = path.split('?').next().unwrap_or(path);
+                let parent = std::path::Path::new(path)
+                    .parent()
+                    .unwrap_or(std::path::Path::new("."));
+                let parent = if parent.as_os_str().is_empty() {
+                    std::path::Path::new(".")
+                } else {
+                    parent
+                };
+                parent.join("recordings")
+            }
+            None => PathBuf::from("vguide-recordings"),
+        }
     }
 
     /// The robot catalogue this configuration names (a startup error if a URDF is bad).
@@ -200,6 +234,9 @@ impl Config {
             robot_homes: Vec::new(),
             robot_missing_meshes: Default::default(),
             bridge_bind: std::net::Ipv4Addr::LOCALHOST.into(),
+            recordings_dir: None,
+            max_recording_s: 3600,
+            recordings_budget_mb: 2048,
         }
     }
 }

@@ -19,6 +19,7 @@ pub mod foxglove;
 pub mod guides;
 pub mod metrics;
 pub mod net;
+pub mod recorder;
 pub mod robot;
 pub mod rt;
 mod rtprio;

@@ -7,9 +7,13 @@ use serde::{Deserialize, Serialize};
 
 mod export;
 mod plant;
+mod recordings;
 mod robot;
 pub use export::{ExportKeyPoint, GUIDE_EXPORT_FORMAT, GUIDE_EXPORT_FORMAT_VERSION, GuideExport};
 pub use plant::{BridgeCommandKind, BridgeEndpoint, BridgeStatus, PlantKind};
+pub use recordings::{
+    SessionRecordingInfo, SessionRecordingStatus, SessionRecordingStop, StartSessionRecording,
+};
 pub use robot::{
     Board, ReferenceSample, RobotDescription, RobotInfo, RobotJoint, RobotShape, Scenario,
     ScenarioSummary,

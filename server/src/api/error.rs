@@ -175,6 +175,30 @@ impl From<SessionError> for ApiError {
     }
 }
 
+impl From<crate::recorder::RecorderError> for ApiError {
+    fn from(e: crate::recorder::RecorderError) -> Self {
+        use crate::recorder::RecorderError as R;
+        let message = e.to_string();
+        match e {
+            R::AlreadyRecording { recording, .. } => {
+                ApiError::conflict("already_recording", message)
+                    .with_details(json!({ "recording": recording }))
+            }
+            R::NotRecording { .. } => ApiError::conflict("not_recording", message),
+            R::NotFound { .. } => ApiError::not_found(message),
+            R::InProgress { .. } => ApiError::conflict("recording_in_progress", message),
+            R::Invalid { field, reason } => ApiError::field(field, reason),
+            R::BudgetExhausted { used_mb, budget_mb } => ApiError::new(
+                StatusCode::INSUFFICIENT_STORAGE,
+                "recordings_budget_exhausted",
+                message,
+            )
+            .with_details(json!({ "used_mb": used_mb, "budget_mb": budget_mb })),
+            R::Io { .. } => ApiError::internal(message),
+        }
+    }
+}
+
 impl From<GuidesError> for ApiError {
     fn from(e: GuidesError) -> Self {
         let message = e.to_string();

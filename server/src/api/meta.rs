@@ -43,6 +43,8 @@ use vguide_shared::protocol::{
         super::sessions::set_guide, super::sessions::set_operator, super::sessions::set_gains,
         super::sessions::reset, super::teach::record, super::teach::finish, super::teach::cancel, super::teach::stop_sampling,
         super::ws::upgrade,
+        super::recordings::start, super::recordings::stop, super::recordings::list,
+        super::recordings::download, super::recordings::delete,
         robot, robots, robot_named, robot_meshes, scenarios, scenario, healthz, metrics,
     ),
     components(schemas(
@@ -55,6 +57,7 @@ use vguide_shared::protocol::{
         (name = "sessions", description = "Simulated arms with the guide controller"),
         (name = "teaching", description = "Record / finish / cancel (paper Sec. 7.4)"),
         (name = "scenarios", description = "Built-in tasks (paper Sec. 8)"),
+        (name = "recordings", description = "Session recordings as MCAP files"),
         (name = "meta", description = "Robot, health, metrics"),
     )
 )]

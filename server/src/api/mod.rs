@@ -12,6 +12,7 @@ pub mod host;
 pub mod meta;
 pub mod openapi;
 pub mod rate;
+pub mod recordings;
 pub mod sessions;
 pub mod teach;
 pub mod ws;
@@ -50,6 +51,8 @@ pub struct AppInner {
     /// Session creations per client address ([`rate`]).
     pub create_rate: rate::RateLimiter,
     pub teaching: Teaching,
+    /// Session recordings (MCAP files in `--recordings-dir`).
+    pub recorders: Arc<crate::recorder::Recorders>,
     /// The server's robots (`--robot`); the first is the default.
     pub robots: Robots,
     pub scenarios: Scenarios,
@@ -106,6 +109,11 @@ impl AppInner {
             http: forward::client(),
             create_rate: rate::RateLimiter::new(config.session_creates_per_min),
             teaching: Teaching::new(guides.clone(), storage.clone()),
+            recorders: Arc::new(crate::recorder::Recorders::new(
+                config.recordings_dir(),
+                config.max_recording_s,
+                config.recordings_budget_mb,
+            )),
             guides,
             robots,
             sessions,
@@ -144,12 +152,14 @@ pub fn app(state: AppState) -> Router {
         .merge(sessions::routes())
         .merge(teach::routes())
         .merge(ws::routes())
+        .merge(recordings::session_routes())
         .route_layer(middleware::from_fn_with_state(
             state.clone(),
             forward::to_owner,
         ));
     let api = Router::new()
         .merge(guides::routes())
+        .merge(recordings::routes())
         .merge(session_routes)
         .merge(meta::api_routes())
         .route_layer(tracked())

@@ -25,6 +25,13 @@ pub enum Command {
         period_ticks: u32,
     },
     StopSampling,
+    /// Push every `period_ticks`-th snapshot into `tap` (a session recording).
+    StartRecording {
+        tap: Arc<super::tap::RecordTap>,
+        period_ticks: u32,
+    },
+    /// Let go of the recording tap.
+    StopRecording,
 }
 
 /// Everything the outside sees of a session, copied out every tick. Fixed size, `Copy`.

@@ -48,6 +48,8 @@ pub struct SessionCore {
     faults: [Option<Fault>; FAULTS_KEPT],
     fault_count: u64,
     sample_period_ticks: u32,
+    /// The session recording's tap and its period in ticks.
+    record: Option<(Arc<super::tap::RecordTap>, u32)>,
     timing: SessionTiming,
     last: Snapshot,
 }
@@ -101,6 +103,7 @@ impl SessionCore {
             faults: [None; FAULTS_KEPT],
             fault_count: 0,
             sample_period_ticks: 0,
+            record: None,
             timing: SessionTiming::default(),
             last: Snapshot::default(),
         };
@@ -182,6 +185,19 @@ impl SessionCore {
                 self.sample_period_ticks = period_ticks.max(1)
             }
             Command::StopSampling => self.sample_period_ticks = 0,
+            Command::StartRecording { tap, period_ticks } => {
+                tap.set_attached(true);
+                if let Some((old, _)) = self.record.replace((tap, period_ticks.max(1))) {
+                    old.set_attached(false);
+                }
+            }
+            Command::StopRecording => {
+                // The writer holds its own reference until it sees `attached` cleared, so
+                // this drop only decrements a count.
+                if let Some((tap, _)) = self.record.take() {
+                    tap.set_attached(false);
+                }
+            }
         }
     }
 
@@ -343,6 +359,11 @@ impl SessionCore {
         self.last = snap;
         if let Ok(mut s) = self.shared.snapshot.try_lock() {
             *s = snap;
+        }
+        if let Some((tap, period)) = &self.record
+            && self.tick.is_multiple_of(*period as u64)
+        {
+            tap.push(&snap);
         }
     }
 

@@ -9,7 +9,7 @@
 //! allocates small work vectors.
 //!
 //! One file per type family: [`command`] (commands and the snapshot), [`shared`] (the lock-free
-//! meeting point), [`core`] (the tick), [`histogram`], [`clock`], [`worker`], [`runtime`].
+//! meeting point), [`tap`] (the recording queue), [`core`] (the tick), [`histogram`], [`clock`], [`worker`], [`runtime`].
 
 pub mod clock;
 pub mod command;
@@ -18,6 +18,7 @@ pub mod histogram;
 pub mod plant;
 pub mod runtime;
 pub mod shared;
+pub mod tap;
 pub mod worker;
 
 pub use clock::{Clock, ManualClock, RealClock};
@@ -27,6 +28,7 @@ pub use histogram::{Histogram, SessionTiming};
 pub use plant::{ExternalCommand, ExternalPlant, Plant};
 pub use runtime::Runtime;
 pub use shared::{SessionShared, TICK_BUCKETS_US, TimingCounters};
+pub use tap::{RecordTap, TAP_QUEUE};
 pub use worker::{SessionInbox, Worker};
 
 /// Control period, s.
