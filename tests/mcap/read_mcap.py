@@ -5,6 +5,11 @@ Every JSON message is decoded and validated against the JSON Schema its channel 
 (`jsonschema` from PyPI); failures are listed under "invalid". Usage:
 
     python read_mcap.py FILE.mcap > summary.json
+    python read_mcap.py --truncated FILE.mcap > summary.json
+
+`--truncated` reads a file that may have been cut off (a server killed while recording): the
+records are streamed from the start until the first one that is incomplete; "truncated" says
+whether the file ended early, the counts are those of the complete part.
 """
 
 import json
@@ -12,6 +17,8 @@ import sys
 
 import jsonschema
 from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
 
 
 def main(path):
@@ -58,5 +65,46 @@ def main(path):
     json.dump(out, sys.stdout)
 
 
+def check(out, validators, schema, topic, data):
+    value = json.loads(data)
+    if schema is not None and schema.encoding == "jsonschema":
+        if schema.id not in validators:
+            doc = json.loads(schema.data)
+            jsonschema.Draft202012Validator.check_schema(doc)
+            validators[schema.id] = jsonschema.Draft202012Validator(doc)
+        for err in validators[schema.id].iter_errors(value):
+            out["invalid"].append(f"{topic}: {err.message}")
+    return value
+
+
+def main_truncated(path):
+    out = {"channels": {}, "invalid": [], "truncated": False, "error": None}
+    schemas, channels, validators = {}, {}, {}
+    with open(path, "rb") as f:
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    channel = channels[record.channel_id]
+                    schema = schemas.get(channel.schema_id)
+                    info = out["channels"].setdefault(
+                        channel.topic,
+                        {"schema_name": schema.name if schema else None, "count": 0},
+                    )
+                    info["count"] += 1
+                    info["last_log_time"] = record.log_time
+                    check(out, validators, schema, channel.topic, record.data)
+        except Exception as e:  # the cut-off record: everything before it was read
+            out["truncated"] = True
+            out["error"] = f"{type(e).__name__}: {e}"
+    json.dump(out, sys.stdout)
+
+
 if __name__ == "__main__":
-    main(sys.argv[1])
+    if sys.argv[1] == "--truncated":
+        main_truncated(sys.argv[2])
+    else:
+        main(sys.argv[1])
