@@ -31,7 +31,7 @@ pub fn routes() -> Router<AppState> {
 /// Start recording the session as MCAP (`rate_hz` snapshots per second of session time,
 /// default 100). One recording per session at a time.
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/recordings", tag = "recordings",
-    params(("id" = String, Path)), request_body = StartSessionRecording,
+    params(("id" = String, Path)), request_body = Option<StartSessionRecording>,
     security(("operator_token" = [])),
     responses((status = 201, body = SessionRecordingInfo), (status = 409, body = ErrorBody),
               (status = 422, body = ErrorBody), (status = 507, body = ErrorBody)))]
@@ -109,7 +109,7 @@ pub async fn download(
 
 /// Delete a finished recording (the API token when the server has one).
 #[utoipa::path(delete, path = "/api/v1/recordings/{id}", tag = "recordings",
-    params(("id" = String, Path)), security(("api_token" = [])),
+    params(("id" = String, Path)),
     responses((status = 204), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
 pub async fn delete(
     State(state): State<AppState>,
