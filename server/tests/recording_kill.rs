@@ -79,6 +79,7 @@ async fn kill_9_while_recording_leaves_a_readable_file() {
         m["error"]
     );
     assert_eq!(m["invalid"], json!([]));
+    assert!(m["foxglove_checked"].as_u64().unwrap() >= states);
     // Chunks are closed every second: at least the first two seconds are readable.
     assert!(states >= 150, "{states} states readable: {m}");
     assert_eq!(m["channels"]["/tf"]["count"], states);

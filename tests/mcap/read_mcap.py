@@ -2,7 +2,10 @@
 for vguide's tests to compare with what the server says (tests/tests/export.rs).
 
 Every JSON message is decoded and validated against the JSON Schema its channel carries
-(`jsonschema` from PyPI); failures are listed under "invalid". Usage:
+(`jsonschema` from PyPI), and every message on a `foxglove.*` schema is also parsed into
+Foxglove's own published message definition (PyPI `foxglove-schemas-protobuf`, through
+protobuf's JSON mapping, which refuses unknown fields and wrong types); failures are listed
+under "invalid", "foxglove_checked" counts the second check. Usage:
 
     python read_mcap.py FILE.mcap > summary.json
     python read_mcap.py --truncated FILE.mcap > summary.json
@@ -12,8 +15,12 @@ records are streamed from the start until the first one that is incomplete; "tru
 whether the file ended early, the counts are those of the complete part.
 """
 
+import datetime
+import importlib
 import json
 import sys
+
+from google.protobuf import json_format
 
 import jsonschema
 from mcap.reader import make_reader
@@ -21,8 +28,35 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 
 
+def _proto_json(value, key=None):
+    """Foxglove's JSON encoding writes times as {sec, nsec}; protobuf's JSON mapping wants an
+    RFC 3339 string for a Timestamp and "S.NNNNNNNNNs" for a Duration (`lifetime`)."""
+    if isinstance(value, dict):
+        if set(value) == {"sec", "nsec"}:
+            sec, nsec = value["sec"], value["nsec"]
+            if key == "lifetime":
+                return f"{sec}.{nsec:09d}s"
+            t = datetime.datetime.fromtimestamp(sec, tz=datetime.timezone.utc)
+            return t.strftime("%Y-%m-%dT%H:%M:%S") + f".{nsec:09d}Z"
+        return {k: _proto_json(v, k) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_proto_json(v, key) for v in value]
+    return value
+
+
+def check_foxglove(out, schema_name, topic, value):
+    """Parses a foxglove.* message into Foxglove's published protobuf definition."""
+    name = schema_name.split(".", 1)[1]
+    module = importlib.import_module(f"foxglove_schemas_protobuf.{name}_pb2")
+    try:
+        json_format.ParseDict(_proto_json(value), getattr(module, name)())
+        out["foxglove_checked"] += 1
+    except json_format.ParseError as e:
+        out["invalid"].append(f"{topic}: not a {schema_name}: {e}")
+
+
 def main(path):
-    out = {"channels": {}, "messages": {}, "invalid": [], "metadata": []}
+    out = {"channels": {}, "messages": {}, "invalid": [], "metadata": [], "foxglove_checked": 0}
     with open(path, "rb") as f:
         reader = make_reader(f)
         header = reader.get_header()
@@ -59,6 +93,8 @@ def main(path):
                     validators[schema.id] = jsonschema.Draft202012Validator(doc)
                 for err in validators[schema.id].iter_errors(value):
                     out["invalid"].append(f"{topic}: {err.message}")
+            if schema is not None and schema.name.startswith("foxglove."):
+                check_foxglove(out, schema.name, topic, value)
             out["messages"].setdefault(topic, []).append(
                 {"log_time": message.log_time, "data": value}
             )
@@ -74,11 +110,14 @@ def check(out, validators, schema, topic, data):
             validators[schema.id] = jsonschema.Draft202012Validator(doc)
         for err in validators[schema.id].iter_errors(value):
             out["invalid"].append(f"{topic}: {err.message}")
+        if schema.name.startswith("foxglove."):
+            check_foxglove(out, schema.name, topic, value)
     return value
 
 
 def main_truncated(path):
-    out = {"channels": {}, "invalid": [], "truncated": False, "error": None}
+    out = {"channels": {}, "invalid": [], "truncated": False, "error": None,
+           "foxglove_checked": 0}
     schemas, channels, validators = {}, {}, {}
     with open(path, "rb") as f:
         try:

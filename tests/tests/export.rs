@@ -357,6 +357,10 @@ async fn mcap_export_reads_back_with_the_mcap_library() -> Result<()> {
         m["compression"]
     );
     assert_eq!(m["invalid"], json!([]), "schema violations");
+    assert_eq!(
+        m["foxglove_checked"], 2,
+        "parsed into Foxglove's own definitions"
+    );
     assert!(
         m["library"].as_str().unwrap().starts_with("vguide "),
         "{}",

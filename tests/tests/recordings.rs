@@ -181,6 +181,8 @@ async fn a_recorded_session_reads_back_with_the_mcap_library() -> Result<()> {
         m["invalid"].as_array().map_or(0, Vec::len)
     );
     assert_eq!(m["invalid"], json!([]), "schema violations");
+    // /tf and /guide, parsed into Foxglove's own published definitions.
+    assert_eq!(m["foxglove_checked"], expected + 2);
     assert_eq!(m["has_summary"], true);
     assert_eq!(m["compression"], json!(["zstd"]));
     for (topic, schema, count) in [

@@ -7,7 +7,7 @@
 //! - schemathesis (`target/venv-schemathesis/`): `tests/tests/schemathesis.rs` runs it
 //!   against the served OpenAPI document (docs/architecture.md §13); the tests find it in
 //!   `VGUIDE_SCHEMATHESIS`.
-//! - the `mcap` reader and `jsonschema` (`target/venv-mcap/`): `tests/tests/export.rs` reads
+//! - the `mcap` reader, `jsonschema` and `foxglove-schemas-protobuf` (`target/venv-mcap/`): `tests/tests/export.rs` reads
 //!   vguide's MCAP files with them (`tests/mcap/read_mcap.py`); the tests find the
 //!   interpreter in `VGUIDE_MCAP_PYTHON`.
 
@@ -20,8 +20,13 @@ use std::process::Command;
 const MUJOCO: [&str; 2] = ["mujoco==4.0.1", "numpy"];
 /// schemathesis, pinned so a new release's checks do not change CI's verdict unannounced.
 const SCHEMATHESIS: [&str; 1] = ["schemathesis==4.32.5"];
-/// Foxglove's MCAP reader and a JSON Schema validator, the outside readers of vguide's MCAP.
-const MCAP: [&str; 2] = ["mcap==1.6.0", "jsonschema==4.26.0"];
+/// Foxglove's MCAP reader, a JSON Schema validator and Foxglove's published message
+/// definitions: the outside readers of vguide's MCAP.
+const MCAP: [&str; 3] = [
+    "mcap==1.6.0",
+    "jsonschema==4.26.0",
+    "foxglove-schemas-protobuf==0.4.0",
+];
 /// Written into a venv once its packages are installed; holds them, one per line.
 const STAMP: &str = ".vguide-installed";
 
