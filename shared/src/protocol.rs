@@ -12,7 +12,8 @@ mod robot;
 pub use export::{ExportKeyPoint, GUIDE_EXPORT_FORMAT, GUIDE_EXPORT_FORMAT_VERSION, GuideExport};
 pub use plant::{BridgeCommandKind, BridgeEndpoint, BridgeStatus, PlantKind};
 pub use recordings::{
-    SessionRecordingInfo, SessionRecordingStatus, SessionRecordingStop, StartSessionRecording,
+    ActiveRecording, SessionRecordingInfo, SessionRecordingStatus, SessionRecordingStop,
+    StartSessionRecording,
 };
 pub use robot::{
     Board, ReferenceSample, RobotDescription, RobotInfo, RobotJoint, RobotShape, Scenario,
@@ -313,6 +314,9 @@ pub struct SessionState {
     /// The bridge of an external plant: its client, counters and hold state.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bridge: Option<BridgeStatus>,
+    /// The MCAP session recording in progress, if any (docs/recordings.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub session_recording: Option<ActiveRecording>,
 }
 
 /// What a recording is for (paper Sec. 7.4).

@@ -397,3 +397,87 @@ async fn viewer_shows_a_lost_connection_and_reconnects() -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+/// The record button, as a person uses it (issue 17, item 4): click `record session` in the top bar,
+/// watch `● REC` count, click the same place to stop, and the file is linked and downloads as
+/// MCAP with the snapshots of the recorded time.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn viewer_records_the_session_as_mcap() -> anyhow::Result<()> {
+    let (srv, _dir) = viewer_server().await?;
+    let api = srv.api();
+    let s = api
+        .create_session(&json!({ "clock": "realtime", "mode": "free" }))
+        .await?;
+    let browser = Browser::launch().await?;
+    let page = browser
+        .page(
+            &format!("{}/?session={}&token={}", srv.base, s.id, s.token),
+            1280,
+            800,
+        )
+        .await?;
+    page.wait_for(
+        "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 5",
+        Duration::from_secs(60),
+    )
+    .await?;
+    let at_record = page.control("session_record").await?;
+    page.click_control("session_record").await?;
+    // The server records; the page says so.
+    let t0 = std::time::Instant::now();
+    let listed = loop {
+        let r = api.get("/api/v1/recordings").await?;
+        if let Some(first) = r.json.as_array().and_then(|a| a.first()) {
+            break first.clone();
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "no recording after the click"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    assert_eq!(listed["status"], "recording", "{listed}");
+    assert_eq!(listed["session_id"], s.id.as_str());
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    let shot = page.screenshot().await?;
+    save("recording", &shot);
+    // Stop: where `record` was (the button grows to the right; its left edge stays).
+    let rect = page.eval("vguideStatus.controls['session_record']").await?;
+    let r: [f64; 4] = std::array::from_fn(|i| rect[i].as_f64().unwrap_or(f64::NAN));
+    assert!(
+        (r[0]..=r[0] + r[2]).contains(&at_record.0) && (r[1]..=r[1] + r[3]).contains(&at_record.1),
+        "`stop recording` {r:?} is not under the pointer that clicked `record` at {at_record:?}"
+    );
+    page.click_control("session_record").await?;
+    let id = listed["id"].as_str().unwrap().to_string();
+    let done = loop {
+        let r = api.get("/api/v1/recordings").await?;
+        let entry = r.json[0].clone();
+        if entry["status"] == "complete" {
+            break entry;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "not stopped: {entry}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    let seconds = done["duration_s"].as_f64().unwrap();
+    let messages = done["messages"].as_u64().unwrap();
+    eprintln!("recorded from the browser: {seconds:.2} s, {messages} snapshots");
+    assert!(seconds > 1.4, "{done}");
+    assert!(
+        (messages as f64 - 100.0 * seconds).abs() <= 1.0 + 0.01 * 100.0 * seconds,
+        "{done}"
+    );
+    // The page links the file.
+    page.control("session_recording_download").await?;
+    let shot = page.screenshot().await?;
+    save("recording-stopped", &shot);
+    let bytes = reqwest::get(format!("{}/api/v1/recordings/{id}", srv.base))
+        .await?
+        .bytes()
+        .await?;
+    assert_eq!(&bytes[..8], b"\x89MCAP0\r\n", "not an MCAP file");
+    Ok(())
+}

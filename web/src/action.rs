@@ -44,4 +44,8 @@ pub enum Action {
     ApplyGains(Gains),
     /// Put the arm back at rest.
     ResetArm,
+    /// Start recording the session as MCAP (docs/recordings.md).
+    StartSessionRecording,
+    /// Stop the session's MCAP recording.
+    StopSessionRecording,
 }

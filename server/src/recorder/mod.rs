@@ -183,6 +183,11 @@ impl Recorders {
             live: live.clone(),
         };
         self.active().insert(session.id.clone(), active);
+        session.set_session_recording(Some(vguide_shared::protocol::ActiveRecording {
+            id: info.id.clone(),
+            first_tick: info.first_tick,
+            rate_hz: info.rate_hz,
+        }));
         if session
             .send(Command::StartRecording { tap, period_ticks })
             .is_err()

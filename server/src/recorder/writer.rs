@@ -70,6 +70,7 @@ pub fn spawn(
     std::thread::Builder::new().name(name).spawn(move || {
         let (session, tap) = (job.session.clone(), job.tap.clone());
         let final_info = run(job, events, &l);
+        session.set_session_recording(None);
         let _ = done_tx.send(Some(final_info));
         // The last reference to the tap is dropped here, once the core has let go of it, so
         // the real-time thread never frees the queue. A manual-clock session lets go at its

@@ -124,6 +124,8 @@ struct Views {
     gains: Gains,
     /// The guide version last attached (the core's snapshot shows it a tick or more later).
     guide: Option<GuideRef>,
+    /// The MCAP recording in progress (set by [`crate::recorder`]).
+    session_recording: Option<vguide_shared::protocol::ActiveRecording>,
 }
 
 /// Who a session is: its id and the hash of its operator token ([`Identity::fresh`] makes a
@@ -349,6 +351,15 @@ impl Session {
         Ok(())
     }
 
+    /// Shows (or clears) the MCAP recording in progress in the state frames.
+    pub fn set_session_recording(&self, r: Option<vguide_shared::protocol::ActiveRecording>) {
+        self.views
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .session_recording = r;
+        self.revision.fetch_add(1, Ordering::Relaxed);
+    }
+
     /// The session state (REST and WebSocket frames share it) from a real-time snapshot.
     pub fn state(&self, snap: &Snapshot) -> SessionState {
         let views = self.views.lock().unwrap_or_else(|p| p.into_inner());
@@ -394,6 +405,7 @@ impl Session {
                 PlantKind::Rapier
             },
             bridge: self.bridge.as_ref().map(crate::bridge::Bridge::status),
+            session_recording: views.session_recording.clone(),
         }
     }
 

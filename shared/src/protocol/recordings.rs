@@ -76,3 +76,14 @@ pub struct SessionRecordingInfo {
     /// `GET` this for the MCAP file.
     pub url: String,
 }
+
+/// `SessionState.session_recording`: the MCAP recording in progress on a session.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ActiveRecording {
+    /// `GET /api/v1/recordings/{id}` once it has stopped.
+    pub id: String,
+    /// Session tick at its start.
+    pub first_tick: u64,
+    pub rate_hz: f64,
+}

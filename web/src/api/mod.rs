@@ -12,7 +12,9 @@ pub use reply::{ApiReply, Call, Failure, Reply};
 use crate::history::EditOrigin;
 use serde::Serialize;
 use vguide_shared::KeyPoint;
-use vguide_shared::protocol::{CreateSession, Gains, InsertKeyPoint, ResetRequest, RevertRequest};
+use vguide_shared::protocol::{
+    CreateSession, Gains, InsertKeyPoint, ResetRequest, RevertRequest, StartSessionRecording,
+};
 
 /// HTTP method of a [`Request`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -169,6 +171,18 @@ impl ApiClient {
     pub fn robot_meshes(&self, url: &str, fetch: u32) {
         let call = Call::RobotMeshes { fetch };
         self.send(Method::Get, url.to_string(), None, false, call);
+    }
+
+    /// `POST /api/v1/sessions/{session}/recordings` (docs/recordings.md).
+    pub fn start_session_recording(&self, session: &str, req: &StartSessionRecording) {
+        let path = format!("/api/v1/sessions/{session}/recordings");
+        self.send(Method::Post, path, json(req), true, Call::SessionRecording);
+    }
+
+    /// `POST /api/v1/sessions/{session}/recordings/stop`.
+    pub fn stop_session_recording(&self, session: &str) {
+        let path = format!("/api/v1/sessions/{session}/recordings/stop");
+        self.send(Method::Post, path, None, true, Call::SessionRecording);
     }
 
     /// `POST /api/v1/sessions/{session}/reset`.

@@ -22,6 +22,8 @@ pub enum Call {
     },
     SetGains,
     Reset,
+    /// Start or stop the session's MCAP recording (the state frames show it).
+    SessionRecording,
     /// `GET /sessions/{id}` while disconnected: does the session still exist?
     SessionCheck,
     /// The latest version of a guide (to resolve a 409).
@@ -43,6 +45,7 @@ impl Call {
             Self::Versions => "versions",
             Self::GuideEdit { .. } => "edit",
             Self::SetGains | Self::Reset => "session",
+            Self::SessionRecording => "session recording",
             Self::SessionCheck => "session check",
             Self::LatestGuide => "guide",
             Self::RobotMeshes { .. } => "robot meshes",
@@ -140,7 +143,9 @@ impl Reply {
                 meshes: RobotMeshes::decode(body)
                     .map_err(|e| fail(format!("unreadable meshes ({e})")))?,
             },
-            call @ (Call::SetGains | Call::Reset | Call::SessionCheck) => ApiReply::Done(call),
+            call @ (Call::SetGains | Call::Reset | Call::SessionCheck | Call::SessionRecording) => {
+                ApiReply::Done(call)
+            }
         })
     }
 }

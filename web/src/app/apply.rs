@@ -5,7 +5,7 @@ use super::state::{Edit, SentEdit};
 use crate::action::Action;
 use crate::history::EditOrigin;
 use vguide_shared::protocol::{
-    ClientMessage, ClockKind, CreateSession, InsertKeyPoint, ResetRequest,
+    ClientMessage, ClockKind, CreateSession, InsertKeyPoint, ResetRequest, StartSessionRecording,
 };
 
 impl AppState {
@@ -55,6 +55,17 @@ impl AppState {
             Action::ResetArm => {
                 if let Some(id) = &self.model.session_id {
                     self.api.reset(id, &ResetRequest::default());
+                }
+            }
+            Action::StartSessionRecording => {
+                if let Some(id) = &self.model.session_id {
+                    self.api
+                        .start_session_recording(id, &StartSessionRecording::default());
+                }
+            }
+            Action::StopSessionRecording => {
+                if let Some(id) = &self.model.session_id {
+                    self.api.stop_session_recording(id);
                 }
             }
         }

@@ -89,6 +89,8 @@ pub struct Model {
     pub server_unreachable: bool,
     /// Session time at which the continuous sampling in progress started, s.
     pub sampling_since_s: Option<f64>,
+    /// The MCAP session recording that ended last (its id), for the download link.
+    pub last_session_recording: Option<String>,
 }
 
 impl Model {
@@ -239,6 +241,18 @@ impl Model {
                     (true, t) => t,
                     (false, _) => None,
                 };
+                // A session recording that was running and is not any more: offer its file.
+                if let Some(prev) = self
+                    .state
+                    .as_ref()
+                    .and_then(|s| s.session_recording.as_ref())
+                    && state
+                        .session_recording
+                        .as_ref()
+                        .is_none_or(|r| r.id != prev.id)
+                {
+                    self.last_session_recording = Some(prev.id.clone());
+                }
                 self.state = Some(state);
                 false
             }
@@ -403,6 +417,7 @@ pub(crate) mod fixtures {
             metrics: None,
             plant: Default::default(),
             bridge: None,
+            session_recording: None,
         }
     }
 

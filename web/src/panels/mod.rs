@@ -8,6 +8,7 @@ pub mod footer;
 pub mod gains;
 pub mod key_points;
 pub mod plots;
+pub mod recording;
 pub mod session;
 pub mod stats;
 pub mod teaching;

@@ -1,6 +1,6 @@
 //! The top bar: the mode buttons first (they never move), then the connection, the session
-//! time, the session and the role, each in a slot of fixed width; last, for an external
-//! plant, its link (docs/bridge.md).
+//! time, the session and the role, each in a slot of fixed width; the session recording
+//! (`recording.rs`); last, for an external plant, its link (docs/bridge.md).
 
 use super::controls::mark;
 use super::session::short_id;
@@ -52,6 +52,8 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
             } else {
                 "observer (read-only)"
             });
+            ui.separator();
+            actions.extend(super::recording::show(ui, model));
         }
         if let Some(b) = model.state.as_ref().and_then(|s| s.bridge.as_ref()) {
             ui.separator();
@@ -72,7 +74,7 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
 }
 
 /// A widget in a slot of fixed width (left-aligned), so that what follows does not move.
-fn fixed(ui: &mut egui::Ui, width: f32, widget: impl egui::Widget) {
+pub(super) fn fixed(ui: &mut egui::Ui, width: f32, widget: impl egui::Widget) {
     let h = ui.spacing().interact_size.y;
     ui.allocate_ui_with_layout(
         egui::vec2(width, h),
