@@ -1,6 +1,6 @@
 //! The top bar: the mode buttons first (they never move), then the connection, the session
-//! time, the session and the role, each in a slot of fixed width; the session recording
-//! (`recording.rs`); last, for an external plant, its link (docs/bridge.md).
+//! time, the session and the role, each in a slot of fixed width; for an external plant, its
+//! link (docs/bridge.md); last, the session recording (`recording.rs`).
 
 use super::controls::mark;
 use super::session::short_id;
@@ -21,6 +21,8 @@ const MODES: [Mode; 4] = [
 const CONNECTION_W: f32 = 118.0;
 /// Width of the time slot, points (`t = 12345.67 s`).
 const TIME_W: f32 = 104.0;
+/// Width of an external plant's link slot, points (`external arm: waiting for its driver`).
+const BRIDGE_W: f32 = 236.0;
 
 pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
     let mut actions = Vec::new();
@@ -52,8 +54,6 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
             } else {
                 "observer (read-only)"
             });
-            ui.separator();
-            actions.extend(super::recording::show(ui, model));
         }
         if let Some(b) = model.state.as_ref().and_then(|s| s.bridge.as_ref()) {
             ui.separator();
@@ -67,7 +67,16 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
             } else {
                 (Color32::from_rgb(40, 140, 200), "external arm")
             };
-            ui.label(egui::RichText::new(text).color(colour));
+            // A slot of fixed width: the recording control after it does not move.
+            fixed(
+                ui,
+                BRIDGE_W,
+                egui::Label::new(egui::RichText::new(text).color(colour)),
+            );
+        }
+        if model.session_id.is_some() {
+            ui.separator();
+            actions.extend(super::recording::show(ui, model));
         }
     });
     actions
