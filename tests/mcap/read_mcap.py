@@ -85,16 +85,7 @@ def main(path):
                 },
             )
             info["count"] += 1
-            value = json.loads(message.data)
-            if schema is not None and schema.encoding == "jsonschema":
-                if schema.id not in validators:
-                    doc = json.loads(schema.data)
-                    jsonschema.Draft202012Validator.check_schema(doc)
-                    validators[schema.id] = jsonschema.Draft202012Validator(doc)
-                for err in validators[schema.id].iter_errors(value):
-                    out["invalid"].append(f"{topic}: {err.message}")
-            if schema is not None and schema.name.startswith("foxglove."):
-                check_foxglove(out, schema.name, topic, value)
+            value = check(out, validators, schema, topic, message.data)
             out["messages"].setdefault(topic, []).append(
                 {"log_time": message.log_time, "data": value}
             )
@@ -102,6 +93,8 @@ def main(path):
 
 
 def check(out, validators, schema, topic, data):
+    """Decodes one JSON message and checks it against its channel's JSON Schema and, for a
+    foxglove.* schema, Foxglove's published definition; failures go to out["invalid"]."""
     value = json.loads(data)
     if schema is not None and schema.encoding == "jsonschema":
         if schema.id not in validators:
@@ -110,8 +103,8 @@ def check(out, validators, schema, topic, data):
             validators[schema.id] = jsonschema.Draft202012Validator(doc)
         for err in validators[schema.id].iter_errors(value):
             out["invalid"].append(f"{topic}: {err.message}")
-        if schema.name.startswith("foxglove."):
-            check_foxglove(out, schema.name, topic, value)
+    if schema is not None and schema.name.startswith("foxglove."):
+        check_foxglove(out, schema.name, topic, value)
     return value
 
 

@@ -6,9 +6,8 @@ use super::GuidesError;
 use crate::session::BuiltGuide;
 use std::fmt::Write as _;
 use vguide_shared::protocol::{
-    ExportKeyPoint, GUIDE_EXPORT_FORMAT, GUIDE_EXPORT_FORMAT_VERSION, GuideExport, GuideSamplePoint,
+    ExportKeyPoint, GUIDE_EXPORT_FORMAT, GUIDE_EXPORT_FORMAT_VERSION, GuideExport,
 };
-use vguide_shared::quat;
 
 /// Smallest and largest `step_m`, m.
 pub const STEP_RANGE_M: (f64, f64) = (1e-4, 1.0);
@@ -46,16 +45,7 @@ pub fn export_s_values(s_max_m: f64, step_m: f64) -> Result<Vec<f64>, GuidesErro
 /// The export of `g` at `s_values` (from [`export_s_values`], with its `step_m`).
 pub fn export(g: &BuiltGuide, step_m: f64, s_values: &[f64]) -> GuideExport {
     let spline = &g.active.spline;
-    let point = |s: f64| {
-        let smp = spline.sample(s);
-        GuideSamplePoint {
-            s: smp.s,
-            t: smp.t,
-            position: smp.position.into(),
-            orientation: quat::to_wxyz(&smp.orientation),
-            jacobian: smp.jacobian.into(),
-        }
-    };
+    let point = |s: f64| super::sample_point(spline, s);
     let key_points = spline
         .spec()
         .key_points

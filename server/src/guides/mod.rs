@@ -473,16 +473,7 @@ impl Guides {
             .run(move || {
                 s_values
                     .iter()
-                    .map(|&s| {
-                        let smp = active.spline.sample(s);
-                        GuideSamplePoint {
-                            s: smp.s,
-                            t: smp.t,
-                            position: smp.position.into(),
-                            orientation: quat::to_wxyz(&smp.orientation),
-                            jacobian: smp.jacobian.into(),
-                        }
-                    })
+                    .map(|&s| sample_point(&active.spline, s))
                     .collect()
             })
             .await
@@ -560,6 +551,18 @@ fn body_field(e: GuideError) -> GuidesError {
             GuidesError::invalid("orientation", e.to_string())
         }
         other => other.into(),
+    }
+}
+
+/// X_vm(s) and J_s(s) as the wire has them (quaternion `[w, x, y, z]`).
+pub(crate) fn sample_point(spline: &vguide_shared::XSpline, s: f64) -> GuideSamplePoint {
+    let smp = spline.sample(s);
+    GuideSamplePoint {
+        s: smp.s,
+        t: smp.t,
+        position: smp.position.into(),
+        orientation: quat::to_wxyz(&smp.orientation),
+        jacobian: smp.jacobian.into(),
     }
 }
 
