@@ -2,6 +2,7 @@
 //! and return actions; the app applies them after drawing (`app::AppState::apply`), so no
 //! panel mutates the model or talks to the server itself (docs/architecture.md).
 
+use crate::source::replay::ReplayControl;
 use crate::view3d::GizmoKind;
 use vguide_shared::KeyPoint;
 use vguide_shared::protocol::{ClientMessage, Gains};
@@ -48,4 +49,6 @@ pub enum Action {
     StartSessionRecording,
     /// Stop the session's MCAP recording.
     StopSessionRecording,
+    /// Play, pause, seek or step the replay.
+    Replay(ReplayControl),
 }

@@ -134,13 +134,17 @@ pub struct Status {
     pub undo_target: Option<u32>,
     /// Named controls, CSS px (`record`, `finish`, `mode:free`, `kp:3:z`, `view:top`, …).
     pub controls: Vec<(String, [f32; 4])>,
+    /// The tick of the state shown.
+    pub tick: Option<u64>,
+    /// A replay's timeline (`replay_*` fields; all null for a live session).
+    pub replay: Option<crate::source::replay::Timeline>,
 }
 
 impl Status {
     /// The fields, by their names in `vguideStatus`.
     pub fn entries(&self) -> Vec<(&'static str, StatusValue)> {
         let n = |v: f64| StatusValue::Number(v);
-        vec![
+        let mut e = vec![
             ("connected", self.connected.into()),
             ("connections_opened", n(self.connections_opened.into())),
             ("frames", n(self.frames as f64)),
@@ -208,7 +212,24 @@ impl Status {
             ),
             ("undo_target", self.undo_target.map(f64::from).into()),
             ("controls", StatusValue::Rects(self.controls.clone())),
-        ]
+            ("tick", self.tick.map(|t| t as f64).into()),
+        ];
+        let r = self.replay.as_ref();
+        e.extend([
+            ("replay_recording", r.map(|t| t.recording.clone()).into()),
+            ("replay_loaded", r.map(|t| t.loaded).into()),
+            ("replay_error", r.and_then(|t| t.error.clone()).into()),
+            ("replay_position_s", r.map(|t| t.position_s).into()),
+            ("replay_duration_s", r.map(|t| t.duration_s).into()),
+            ("replay_playing", r.map(|t| t.playing).into()),
+            ("replay_speed", r.map(|t| t.speed).into()),
+            ("replay_frame", r.map(|t| t.frame as f64).into()),
+            ("replay_frames", r.map(|t| t.frames as f64).into()),
+            ("replay_marks", r.map(|t| t.marks.len() as f64).into()),
+            ("replay_load_ms", r.map(|t| t.load_ms).into()),
+            ("replay_truncated", r.map(|t| t.truncated).into()),
+        ]);
+        e
     }
 
     /// Sets `window.vguideStatus` to a frozen object of [`Self::entries`].
@@ -326,6 +347,19 @@ mod tests {
                 "robot_mesh_triangles",
                 "undo_target",
                 "controls",
+                "tick",
+                "replay_recording",
+                "replay_loaded",
+                "replay_error",
+                "replay_position_s",
+                "replay_duration_s",
+                "replay_playing",
+                "replay_speed",
+                "replay_frame",
+                "replay_frames",
+                "replay_marks",
+                "replay_load_ms",
+                "replay_truncated",
             ]
         );
         assert_eq!(entries[3].1, StatusValue::Number(3.0));

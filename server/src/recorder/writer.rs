@@ -267,7 +267,18 @@ fn write_all(
         mode: Some(job.start.mode),
         faults_seen: job.start.fault_count,
     };
-    run.event(json!({ "type": "recording_started", "recording": job.files.id }))?;
+    // What a viewer is told when it connects (`hello`, never with control): a replay sets
+    // its scene up from it (docs/recordings.md, "Replay").
+    let hello = ServerMessage::Hello {
+        protocol_version: vguide_shared::protocol::PROTOCOL_VERSION,
+        session: job.session.id.clone(),
+        can_control: false,
+        rate_hz: live.info.lock().unwrap_or_else(|p| p.into_inner()).rate_hz,
+        robot: job.session.robot.description.clone(),
+        guide: job.guide.as_deref().cloned(),
+        scenario: job.session.scenario.as_ref().map(|sc| sc.name.clone()),
+    };
+    run.event(json!({ "type": "recording_started", "recording": job.files.id, "hello": hello }))?;
     let scene = channels::guide_scene(job.start_unix_ns, job.guide.as_deref());
     run.out.write("/guide", job.start_unix_ns, &scene)?;
     let mut buf: Vec<Snapshot> = Vec::with_capacity(crate::rt::TAP_QUEUE);

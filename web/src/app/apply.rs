@@ -63,6 +63,11 @@ impl AppState {
                         .start_session_recording(id, &StartSessionRecording::default());
                 }
             }
+            Action::Replay(c) => {
+                if let Some(s) = &mut self.source {
+                    s.control(c);
+                }
+            }
             Action::StopSessionRecording => {
                 if let Some(id) = &self.model.session_id {
                     self.api.stop_session_recording(id);

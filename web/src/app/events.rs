@@ -29,6 +29,7 @@ impl AppState {
                 // A drag in progress cannot continue.
                 self.view3d.drag = crate::view3d::Drag::None;
             }
+            SourceEvent::Rewound => self.model.plots = crate::model::Plots::default(),
             SourceEvent::Message(m) => {
                 let hello = matches!(m, ServerMessage::Hello { .. });
                 if self.model.apply(m, now_s, now_unix_ms) {

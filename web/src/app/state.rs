@@ -122,6 +122,7 @@ impl AppState {
         for ev in events {
             self.on_source_event(ev, now_s, now_unix_ms);
         }
+        self.model.replay = self.source.as_ref().and_then(|s| s.timeline());
         for reply in self.api.poll() {
             self.on_reply(reply, now_s);
         }
@@ -224,6 +225,8 @@ impl AppState {
                 .iter()
                 .map(|(k, r)| (k.clone(), [r.min.x, r.min.y, r.width(), r.height()]))
                 .collect(),
+            tick: st.map(|s| s.tick),
+            replay: m.replay.clone(),
         }
     }
 }

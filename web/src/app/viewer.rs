@@ -9,6 +9,7 @@ use crate::panels;
 use crate::platform::{now_ms, origin, query_param, set_url_query, unix_ms};
 use crate::render::SceneGpu;
 use crate::source::LiveSource;
+use crate::source::replay::{ReplaySource, Timeline};
 use crate::timing::FrameTiming;
 use crate::view3d::toolbar;
 use eframe::egui;
@@ -46,6 +47,12 @@ impl App {
         };
         let mut state = AppState::new(model, ApiClient::new(Box::new(transport), token));
         state.meshes_enabled = query_param("meshes").as_deref() != Some("off");
+        // `/?recording=ID`: replay that recording instead of a live session.
+        if let Some(id) = query_param("recording") {
+            let replay = ReplaySource::new(&origin, &id, cc.egui_ctx.clone());
+            state.set_source(Box::new(replay));
+            state.model.replay = Some(Timeline::loading(&id, None));
+        }
         Self {
             state,
             timing: FrameTiming::default(),
@@ -126,6 +133,13 @@ impl eframe::App for App {
         egui::Panel::top("top").show(ui, |ui| {
             actions.extend(panels::top_bar::show(ui, &st.model));
         });
+        if let Some(t) = &st.model.replay {
+            egui::Panel::bottom("timeline").show(ui, |ui| {
+                ui.add_space(4.0);
+                actions.extend(panels::timeline::show(ui, t));
+                ui.add_space(4.0);
+            });
+        }
         egui::Panel::left("panels")
             .resizable(false)
             .exact_size(SIDE_PANEL_WIDTH)

@@ -14,6 +14,7 @@ pub use readout::ReferenceReadout;
 pub use robot_meshes::RobotMeshSet;
 
 use crate::history::History;
+use crate::source::replay::Timeline;
 use std::collections::VecDeque;
 use std::sync::Arc;
 use vguide_shared::protocol::{
@@ -91,6 +92,8 @@ pub struct Model {
     pub sampling_since_s: Option<f64>,
     /// The MCAP session recording that ended last (its id), for the download link.
     pub last_session_recording: Option<String>,
+    /// Replaying a recording (`/?recording=ID`): its timeline. The session is read-only.
+    pub replay: Option<Timeline>,
 }
 
 impl Model {

@@ -12,6 +12,7 @@ pub mod recording;
 pub mod session;
 pub mod stats;
 pub mod teaching;
+pub mod timeline;
 pub mod top_bar;
 pub mod versions;
 
@@ -40,7 +41,7 @@ pub fn side_panels(
     state: &mut PanelState,
     gizmo_kind: GizmoKind,
 ) -> Vec<Action> {
-    if model.session_id.is_none() {
+    if model.session_id.is_none() && model.replay.is_none() {
         return session::show(ui, &model.sessions);
     }
     let mut actions = Vec::new();

@@ -49,7 +49,9 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
         if let Some(id) = &model.session_id {
             ui.separator();
             ui.monospace(short_id(id));
-            ui.label(if model.can_control {
+            ui.label(if model.replay.is_some() {
+                "replay (read-only)"
+            } else if model.can_control {
                 "operator"
             } else {
                 "observer (read-only)"
@@ -74,7 +76,8 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
                 egui::Label::new(egui::RichText::new(text).color(colour)),
             );
         }
-        if model.session_id.is_some() {
+        // A replay's state says the session was being recorded: that was then, not now.
+        if model.session_id.is_some() && model.replay.is_none() {
             ui.separator();
             actions.extend(super::recording::show(ui, model));
         }
@@ -96,7 +99,14 @@ pub(super) fn fixed(ui: &mut egui::Ui, width: f32, widget: impl egui::Widget) {
 }
 
 fn connection(ui: &mut egui::Ui, model: &Model) {
-    let (dot, text) = if model.session_gone {
+    let (dot, text) = if let Some(r) = &model.replay {
+        let text = match (&r.error, r.loaded) {
+            (Some(_), _) => "replay failed",
+            (None, true) => "replay",
+            (None, false) => "loading recording…",
+        };
+        (Color32::from_rgb(120, 120, 220), text)
+    } else if model.session_gone {
         (Color32::from_rgb(200, 40, 40), "session gone")
     } else if model.connected {
         (Color32::from_rgb(40, 180, 80), "connected")

@@ -1,13 +1,17 @@
-//! Where the viewer's session data comes from: one interface for the live WebSocket now and
-//! a recorded session replayed from a file later, so that the model, the panels and the 3D
-//! view never know which (docs/architecture.md). A source yields `ServerMessage`s (the hello,
+//! Where the viewer's session data comes from: one interface for the live WebSocket and for
+//! a recorded session replayed from its MCAP file (`replay`), so that the model, the panels
+//! and the 3D view never know which (docs/architecture.md). A source yields `ServerMessage`s (the hello,
 //! state frames, events) and accepts client messages.
 
 #[cfg(target_arch = "wasm32")]
 mod live;
 
+pub mod replay;
+
 #[cfg(target_arch = "wasm32")]
 pub use live::LiveSource;
+
+use replay::{ReplayControl, Timeline};
 
 use vguide_shared::protocol::{ClientMessage, ServerMessage};
 
@@ -21,6 +25,8 @@ pub enum SourceEvent {
     Message(ServerMessage),
     /// The source closed, and why (a live source reconnects by itself).
     Closed(String),
+    /// Time jumped (a replay was sought): what was drawn over time (the plots) starts over.
+    Rewound,
 }
 
 /// A source of session data.
@@ -36,6 +42,14 @@ pub trait DataSource {
     /// When the last message other than a state frame arrived, Unix ms (0 before the first):
     /// a latency test hook.
     fn event_arrived_unix_ms(&self) -> f64;
+
+    /// A replay's timeline (none for a live session).
+    fn timeline(&self) -> Option<Timeline> {
+        None
+    }
+
+    /// What the timeline asks (a live session has none to obey).
+    fn control(&mut self, _c: ReplayControl) {}
 }
 
 /// A scripted source for tests: events are queued by the test, messages sent are kept.
