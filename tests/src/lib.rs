@@ -496,6 +496,33 @@ pub fn arr<const N: usize>(v: &Value) -> [f64; N] {
     std::array::from_fn(|i| v[i].as_f64().unwrap_or(f64::NAN))
 }
 
+/// The repository's root.
+pub fn workspace_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// A test server that serves the viewer bundle of `cargo xtask build-web`, on a fresh
+/// SQLite database in the returned temporary directory.
+pub async fn viewer_server() -> Result<(TestServer, tempfile::TempDir)> {
+    let dist = workspace_dir().join("web/dist");
+    anyhow::ensure!(
+        dist.join("index.html").is_file(),
+        "the viewer bundle is missing in {}: run `cargo xtask build-web` (cargo xtask test does)",
+        dist.display()
+    );
+    let dir = tempfile::tempdir()?;
+    let mut cfg = Config::for_tests(dir.path().join("v.db"));
+    cfg.web_dir = dist;
+    Ok((TestServer::spawn_with(cfg).await?, dir))
+}
+
+/// Saves a screenshot as `target/browser-{name}.png`.
+pub fn save_screenshot(name: &str, png: &[u8]) {
+    let dir = workspace_dir().join("target");
+    let _ = std::fs::create_dir_all(&dir);
+    let _ = std::fs::write(dir.join(format!("browser-{name}.png")), png);
+}
+
 /// The unpacked example-robot-data package root (`package://example-robot-data/`) that
 /// `cargo xtask test` fetches (`VGUIDE_ROBOT_DATA`, else under `target/robot-data/`).
 pub fn robot_data_dir() -> PathBuf {

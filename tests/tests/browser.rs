@@ -5,14 +5,9 @@
 //! Screenshots go to `target/browser-*.png`. Needs the bundle of `cargo xtask build-web`.
 
 use serde_json::{Value, json};
-use std::path::PathBuf;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use vguide_tests::cdp::{Browser, Page};
-use vguide_tests::{TestServer, arr};
-
-fn workspace() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+use vguide_tests::{arr, viewer_server};
 
 fn unix_ms() -> f64 {
     SystemTime::now()
@@ -49,25 +44,8 @@ async fn status(page: &Page) -> anyhow::Result<Value> {
     page.eval("window.vguideStatus || null").await
 }
 
-/// A test server that serves the viewer bundle of `cargo xtask build-web`, on a fresh
-/// database in the returned temporary directory.
-async fn viewer_server() -> anyhow::Result<(TestServer, tempfile::TempDir)> {
-    let dist = workspace().join("web/dist");
-    assert!(
-        dist.join("index.html").is_file(),
-        "the viewer bundle is missing in {}: run `cargo xtask build-web` (cargo xtask test does)",
-        dist.display()
-    );
-    let dir = tempfile::tempdir()?;
-    let mut cfg = vguide_server::config::Config::for_tests(dir.path().join("b.db"));
-    cfg.web_dir = dist;
-    Ok((TestServer::spawn_with(cfg).await?, dir))
-}
-
 fn save(name: &str, png: &[u8]) {
-    let dir = workspace().join("target");
-    let _ = std::fs::create_dir_all(&dir);
-    let _ = std::fs::write(dir.join(format!("browser-{name}.png")), png);
+    vguide_tests::save_screenshot(name, png);
 }
 
 /// Edits key point 0 over REST `n` times; returns the sorted times (ms) from sending the

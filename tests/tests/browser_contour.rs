@@ -21,7 +21,7 @@ use serde_json::{Value, json};
 use std::path::PathBuf;
 use std::time::Duration;
 use vguide_tests::cdp::{Browser, Page};
-use vguide_tests::{TestServer, arr};
+use vguide_tests::{TestServer, arr, viewer_server};
 
 const CTRL: u32 = 2;
 const SHIFT: u32 = 8;
@@ -32,19 +32,6 @@ const SHOT_MAX_BYTES: usize = 300 * 1024;
 
 fn workspace() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-async fn viewer_server() -> anyhow::Result<(TestServer, tempfile::TempDir)> {
-    let dist = workspace().join("web/dist");
-    assert!(
-        dist.join("index.html").is_file(),
-        "the viewer bundle is missing in {}: run `cargo xtask build-web`",
-        dist.display()
-    );
-    let dir = tempfile::tempdir()?;
-    let mut cfg = vguide_server::config::Config::for_tests(dir.path().join("c.db"));
-    cfg.web_dir = dist;
-    Ok((TestServer::spawn_with(cfg).await?, dir))
 }
 
 async fn status(page: &Page) -> anyhow::Result<Value> {

@@ -16,7 +16,11 @@ impl AppState {
                 self.connections_opened += 1;
                 self.model.connected = true;
                 self.model.server_unreachable = false;
-                self.model.note("connected");
+                self.model.note(if self.model.replay.is_some() {
+                    "recording loaded"
+                } else {
+                    "connected"
+                });
             }
             SourceEvent::Closed(why) => {
                 if self.model.connected {

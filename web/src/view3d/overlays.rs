@@ -44,6 +44,11 @@ pub struct Overlays<'a> {
 
 /// What the pointer and the keys do now, for the hint line.
 pub fn hints(model: &Model, drag: Drag) -> String {
+    if model.replay.is_some() {
+        return "replay (read-only): the timeline below plays and seeks · drag: orbit · \
+                shift/right drag: pan · wheel: zoom"
+            .into();
+    }
     if !model.can_control {
         return OBSERVER_HINTS.into();
     }

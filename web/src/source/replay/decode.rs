@@ -66,13 +66,15 @@ impl Recording {
         self.frames.last().map_or(0.0, |f| f.t_s)
     }
 
-    /// The guide version followed at `t_s`: the hello's, then each `guide_changed` up to it.
+    /// The guide version followed in the frame at `t_s`: the hello's, then each
+    /// `guide_changed` before it. An event is logged at the time of the last snapshot written
+    /// before it, so an event at a frame's own time happened after that frame.
     pub fn guide_at(&self, t_s: f64) -> Option<&GuideVersion> {
         let mut guide = match &self.hello {
             ServerMessage::Hello { guide, .. } => guide.as_ref(),
             _ => None,
         };
-        for m in self.marks.iter().take_while(|m| m.t_s <= t_s) {
+        for m in self.marks.iter().take_while(|m| m.t_s < t_s) {
             if let Some(ServerMessage::GuideChanged { guide: g }) = &m.message {
                 guide = g.as_ref();
             }

@@ -11,6 +11,8 @@ use vguide_shared::protocol::{ClientMessage, ServerMessage};
 
 /// A jump over more frames than this is played as a seek (the frames between are not sent).
 const MAX_FRAMES_PER_POLL: usize = 250;
+/// The most viewer time one poll plays, s.
+const MAX_POLL_GAP_S: f64 = 0.25;
 /// Frames sent after a seek to fill the plots' window (every n-th of that window).
 const PLOT_FRAMES_AFTER_SEEK: usize = 300;
 
@@ -100,7 +102,8 @@ impl Player {
             out.push(self.state_message(i));
             i += stride;
         }
-        self.next_mark = self.rec.marks.partition_point(|m| m.t_s <= t_frame);
+        // Events at the frame's own time came after it (`Recording::guide_at`).
+        self.next_mark = self.rec.marks.partition_point(|m| m.t_s < t_frame);
     }
 
     /// Sends the frames (and the events between them) up to `position_s`.
@@ -111,7 +114,7 @@ impl Player {
         }
         for i in self.cursor + 1..=target {
             let t = self.rec.frames[i].t_s;
-            while let Some(m) = self.rec.marks.get(self.next_mark).filter(|m| m.t_s <= t) {
+            while let Some(m) = self.rec.marks.get(self.next_mark).filter(|m| m.t_s < t) {
                 if let Some(msg) = &m.message {
                     if let ServerMessage::GuideChanged { guide } = msg {
                         self.shown_guide = guide.as_ref().map(|g| (g.id, g.version));
@@ -139,7 +142,10 @@ impl DataSource for Player {
             };
             self.jump(0.0, &mut out);
         }
-        let dt_s = self.last_now_s.map_or(0.0, |t| (now_s - t).max(0.0));
+        // A page in the background is not polled: what it missed is not played at once.
+        let dt_s = self
+            .last_now_s
+            .map_or(0.0, |t| (now_s - t).clamp(0.0, MAX_POLL_GAP_S));
         self.last_now_s = Some(now_s);
         if self.playing {
             let end = self.rec.duration_s();
@@ -184,6 +190,9 @@ impl DataSource for Player {
                 if self.position_s >= self.rec.duration_s() {
                     self.jump(0.0, &mut out);
                 }
+                // The clock starts at the next poll: a paused viewer repaints seldom, and the
+                // time since its last frame is not played.
+                self.last_now_s = None;
                 self.playing = true;
             }
             ReplayControl::Pause => self.playing = false,

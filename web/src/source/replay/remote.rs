@@ -7,11 +7,12 @@ use eframe::egui;
 use std::sync::{Arc, Mutex};
 use vguide_shared::protocol::ClientMessage;
 
-type Download = Arc<Mutex<Option<Result<Vec<u8>, String>>>>;
+/// The answer, and when it arrived (`performance.now()`, ms).
+type Download = Arc<Mutex<Option<(Result<Vec<u8>, String>, f64)>>>;
 
 enum Stage {
     Loading(Download),
-    Playing(Player),
+    Playing(Box<Player>),
     Failed(String),
 }
 
@@ -40,7 +41,8 @@ impl ReplaySource {
                 )),
                 Err(e) => Err(e),
             };
-            *s.lock().unwrap_or_else(|p| p.into_inner()) = Some(got);
+            let arrived_ms = crate::platform::now_ms();
+            *s.lock().unwrap_or_else(|p| p.into_inner()) = Some((got, arrived_ms));
             ctx.request_repaint();
         });
         Self {
@@ -55,7 +57,8 @@ impl ReplaySource {
         let Stage::Loading(slot) = &self.stage else {
             return None;
         };
-        let got = slot.lock().unwrap_or_else(|p| p.into_inner()).take()?;
+        let (got, arrived_ms) = slot.lock().unwrap_or_else(|p| p.into_inner()).take()?;
+        let t_decode = crate::platform::now_ms();
         let decoded = got.and_then(|bytes| {
             decode(&bytes)
                 .map(|rec| (rec, bytes.len()))
@@ -63,13 +66,16 @@ impl ReplaySource {
         });
         match decoded {
             Ok((rec, bytes)) => {
-                let load_ms = crate::platform::now_ms() - self.started_ms;
+                let decode_ms = crate::platform::now_ms() - t_decode;
+                // The download, then the decoding (not the wait for the frame between them).
+                let load_ms = arrived_ms - self.started_ms + decode_ms;
                 log::info!(
-                    "recording {}: {bytes} bytes, {} frames, loaded in {load_ms:.0} ms",
+                    "recording {}: {bytes} bytes, {} frames, downloaded in {:.0} ms, decoded in {decode_ms:.0} ms",
                     self.id,
-                    rec.frames.len()
+                    rec.frames.len(),
+                    arrived_ms - self.started_ms
                 );
-                self.stage = Stage::Playing(Player::new(rec, &self.id, bytes, load_ms));
+                self.stage = Stage::Playing(Box::new(Player::new(rec, &self.id, bytes, load_ms)));
                 None
             }
             Err(e) => {

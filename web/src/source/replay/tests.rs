@@ -143,8 +143,9 @@ fn a_recording_decodes_to_its_frames_events_and_guide_versions() {
     );
     assert_eq!(rec.marks[1].label, "guide 1 v2");
     assert_eq!(rec.marks[2].label, "mode guided");
-    assert_eq!(rec.guide_at(t(149)).map(|g| g.version), Some(1));
-    assert_eq!(rec.guide_at(t(150)).map(|g| g.version), Some(2));
+    // The event is logged at frame 150's time: it came after that frame.
+    assert_eq!(rec.guide_at(t(150)).map(|g| g.version), Some(1));
+    assert_eq!(rec.guide_at(t(151)).map(|g| g.version), Some(2));
     assert_eq!(rec.frame_at(t(123) + 0.004), 123);
 }
 
@@ -155,7 +156,7 @@ fn a_file_cut_short_replays_up_to_its_last_complete_chunk() {
     let rec = decode(&bytes[..bytes.len() / 2]).unwrap();
     assert!(rec.truncated);
     let n = rec.frames.len() as u64;
-    assert!(n > 0 && n < FRAMES && n % 50 == 0, "{n} frames");
+    assert!(n > 0 && n < FRAMES && n.is_multiple_of(50), "{n} frames");
     assert!(
         rec.frames
             .iter()
@@ -178,8 +179,12 @@ fn the_player_opens_paused_at_the_start_then_plays_at_its_speed() {
     assert!(p.poll(11.0).is_empty(), "paused: nothing moves");
     p.control(ReplayControl::Speed(2.0));
     p.control(ReplayControl::Play);
-    // 0.5 s of viewer time at 2× is 1 s of recording: frames 1..=100, in order.
-    let ev = p.poll(11.5);
+    // The clock starts at the first poll after play (not at the last poll while paused).
+    assert!(states(&p.poll(30.0)).is_empty());
+    // 0.5 s of viewer time at 2× is 1 s of recording: frames 1..=100, in order, at most
+    // 0.25 s of viewer time per poll.
+    let mut ev = p.poll(30.25);
+    ev.extend(p.poll(30.5));
     assert_eq!(
         states(&ev),
         (1..=100).map(|i| 1000 + 10 * i).collect::<Vec<_>>()
@@ -188,16 +193,19 @@ fn the_player_opens_paused_at_the_start_then_plays_at_its_speed() {
     assert!((tl.position_s - 1.0).abs() < 1e-9 && tl.frame == 100 && tl.playing);
     // Across the guide change (1.5 s) and the mode change (2 s): the events arrive between
     // the frames they happened between.
-    let ev = p.poll(12.1);
+    let mut ev = p.poll(30.75);
+    ev.extend(p.poll(31.0));
     assert_eq!(guides(&ev), [Some(2)]);
     let gi = ev
         .iter()
         .position(|e| matches!(e, SourceEvent::Message(ServerMessage::GuideChanged { .. })))
         .unwrap();
     let before: Vec<u64> = states(&ev[..gi]);
-    assert_eq!(before.last(), Some(&(1000 + 10 * 149)));
+    assert_eq!(before.last(), Some(&(1000 + 10 * 150)));
     // To the end, where it stops.
-    p.poll(20.0);
+    for k in 1..=20 {
+        p.poll(31.0 + 0.25 * k as f64);
+    }
     let tl = p.timeline().unwrap();
     assert!(!tl.playing && tl.frame as u64 == FRAMES - 1);
     // Speeds are clamped to 0.25 ‥ 4×.
