@@ -1,5 +1,5 @@
 //! Replaying a session recording (`/?recording=ID`, docs/recordings.md "Replay"): the MCAP
-//! file is downloaded once, decoded ([`decode`]) and played ([`Player`]) through the same
+//! file is downloaded once, decoded ([`decode()`]) and played ([`Player`]) through the same
 //! [`DataSource`](super::DataSource) interface as the live session, so the scene, the plots and
 //! the panels are the live ones; the timeline panel drives it with [`ReplayControl`]s.
 
