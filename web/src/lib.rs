@@ -11,7 +11,8 @@
 //! - [`panels`] and [`view3d`]: draw the model and return [`action::Action`]s, which
 //!   [`app::AppState`] applies after drawing.
 //! - [`api`]: the one typed REST client; [`source`]: the session's data behind the
-//!   [`source::DataSource`] trait (the live WebSocket now, a replay later).
+//!   [`source::DataSource`] trait (the live WebSocket, or a recording replayed from its MCAP
+//!   file: `/?recording=ID`).
 //! - [`camera`], [`mesh`], [`scene`]: the 3D scene as plain Rust; `render.rs` draws it (wgpu).
 //!   [`robot_mesh`]: the robot's visual meshes, uploaded once and moved by the GPU per link.
 //!
