@@ -457,5 +457,18 @@ async fn viewer_records_the_session_as_mcap() -> anyhow::Result<()> {
         .bytes()
         .await?;
     assert_eq!(&bytes[..8], b"\x89MCAP0\r\n", "not an MCAP file");
+    // And it replays in the viewer, every snapshot a frame (tests/tests/browser_replay.rs
+    // scrubs one).
+    page.close().await?;
+    let replay = browser
+        .page(&format!("{}/?recording={id}", srv.base), 1280, 800)
+        .await?;
+    let frames = replay
+        .wait_for(
+            "window.vguideStatus && vguideStatus.replay_loaded && vguideStatus.replay_frames",
+            Duration::from_secs(60),
+        )
+        .await?;
+    assert_eq!(frames.as_u64(), Some(messages));
     Ok(())
 }
