@@ -5,10 +5,12 @@
 use crate::guide::{KeyPoint, Parameterization, Pose};
 use serde::{Deserialize, Serialize};
 
+mod encoding;
 mod export;
 mod plant;
 mod recordings;
 mod robot;
+pub use encoding::{BinaryFrameError, FrameEncoding, decode_binary, encode_binary};
 pub use export::{ExportKeyPoint, GUIDE_EXPORT_FORMAT, GUIDE_EXPORT_FORMAT_VERSION, GuideExport};
 pub use plant::{BridgeCommandKind, BridgeEndpoint, BridgeStatus, PlantKind};
 pub use recordings::{

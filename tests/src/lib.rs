@@ -428,8 +428,16 @@ impl SessionHandle {
 
     /// Opens the session's WebSocket (with the operator token when `operator`).
     pub async fn ws(&self, rate_hz: f64, operator: bool) -> Result<Ws> {
+        self.ws_encoded(rate_hz, operator, "json").await
+    }
+
+    /// Opens the session's WebSocket with `?encoding=` (`json`, `binary`).
+    pub async fn ws_encoded(&self, rate_hz: f64, operator: bool, encoding: &str) -> Result<Ws> {
         let base = self.api.base.replacen("http://", "ws://", 1);
-        let mut url = format!("{base}{}?rate_hz={rate_hz}", self.path("/ws"));
+        let mut url = format!(
+            "{base}{}?rate_hz={rate_hz}&encoding={encoding}",
+            self.path("/ws")
+        );
         if operator {
             url.push_str(&format!("&token={}", self.token));
         }

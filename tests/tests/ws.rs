@@ -388,3 +388,83 @@ async fn a_slow_reader_gets_fresh_frames() -> anyhow::Result<()> {
     assert!(skipped1 > skipped0 + 100, "skipped {skipped0} → {skipped1}");
     Ok(())
 }
+
+/// `?encoding=binary`: state frames are MessagePack binary frames holding the JSON frame's
+/// message (decoded here by `rmp-serde` into a generic value, not vguide's types); the hello
+/// and events stay JSON text; an unknown encoding is refused naming the field.
+#[tokio::test]
+async fn binary_frames_carry_the_json_frames_message() -> anyhow::Result<()> {
+    use tokio_tungstenite::tungstenite::Message;
+    let srv = TestServer::spawn().await?;
+    let api = srv.api();
+    let s = api.create_session(&json!({ "clock": "manual" })).await?;
+    let tick = s.step(123).await?["tick"].as_u64().unwrap();
+    let mut bin = s.ws_encoded(50.0, false, "binary").await?;
+    let hello = bin.next_of("hello", Duration::from_secs(5)).await?;
+    assert_eq!(hello["session"], s.id.as_str());
+    let frame = loop {
+        match tokio::time::timeout(Duration::from_secs(5), bin.ws.next()).await? {
+            Some(Ok(Message::Binary(b))) => break b,
+            Some(Ok(Message::Text(t))) => anyhow::bail!("a text frame after the hello: {t}"),
+            Some(Ok(_)) => continue,
+            other => anyhow::bail!("no binary frame: {other:?}"),
+        }
+    };
+    let from_bin: serde_json::Value = rmp_serde::from_slice(&frame)?;
+    let mut text = s.ws(50.0, false).await?;
+    let from_json = text.next_of("state", Duration::from_secs(5)).await?;
+    let json_len = serde_json::to_vec(&from_json)?.len();
+    eprintln!(
+        "state frame: {} bytes as MessagePack, {json_len} as JSON",
+        frame.len()
+    );
+    assert_eq!(from_bin["type"], "state");
+    assert_eq!(from_bin["state"]["tick"], tick);
+    // The same state (the session stands still), but for when it was serialized.
+    let (mut a, mut b) = (from_bin, from_json);
+    a.as_object_mut().unwrap().remove("server_time_ms");
+    b.as_object_mut().unwrap().remove("server_time_ms");
+    assert_same(&a, &b, "");
+    // Events stay JSON.
+    s.mode("guided").await?;
+    let ev = bin.next_of("mode_changed", Duration::from_secs(5)).await?;
+    assert_eq!(ev["mode"], "guided");
+    // An unknown encoding is refused at the upgrade, naming the field.
+    let url = format!("{}/api/v1/sessions/{}/ws?encoding=xml", api.base, s.id);
+    let r = api.http.get(&url).send().await?;
+    assert!(r.status().is_client_error(), "{}", r.status());
+    let body: serde_json::Value = r.json().await?;
+    assert!(body.to_string().contains("encoding"), "{body}");
+    Ok(())
+}
+
+/// `a` and `b` are the same JSON, numbers within 1e-12 (JSON parsing may round the last bit).
+fn assert_same(a: &serde_json::Value, b: &serde_json::Value, at: &str) {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let mut kx: Vec<_> = x.keys().collect();
+            let mut ky: Vec<_> = y.keys().collect();
+            kx.sort();
+            ky.sort();
+            assert_eq!(kx, ky, "keys at {at}");
+            for (k, v) in x {
+                assert_same(v, &y[k], &format!("{at}.{k}"));
+            }
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "length at {at}");
+            for (i, (v, w)) in x.iter().zip(y).enumerate() {
+                assert_same(v, w, &format!("{at}[{i}]"));
+            }
+        }
+        (Value::Number(x), Value::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-12 * x.abs().max(1.0),
+                "{x} vs {y} at {at}"
+            );
+        }
+        _ => assert_eq!(a, b, "at {at}"),
+    }
+}

@@ -23,7 +23,9 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
-use vguide_shared::protocol::{ClientMessage, OperatorInput, PROTOCOL_VERSION, ServerMessage};
+use vguide_shared::protocol::{
+    ClientMessage, FrameEncoding, OperatorInput, PROTOCOL_VERSION, ServerMessage,
+};
 
 pub fn routes() -> axum::Router<AppState> {
     axum::Router::new().route("/sessions/{id}/ws", get(upgrade))
@@ -39,6 +41,10 @@ pub struct WsQuery {
     /// Frame rate, 1 ‥ 250 Hz (default 60).
     #[param(minimum = 1, maximum = 250)]
     pub rate_hz: Option<f64>,
+    /// `json` (default): every message a JSON text frame. `binary`: `state` messages as
+    /// MessagePack binary frames (maps with the JSON's field names; quaternions [w, x, y, z]),
+    /// the rest JSON (docs/architecture.md §6).
+    pub encoding: Option<FrameEncoding>,
 }
 
 const MAX_MESSAGE_BYTES: usize = 64 * 1024;
@@ -137,7 +143,10 @@ pub async fn upgrade(
         .max_message_size(MAX_MESSAGE_BYTES)
         // A frame's header that announces more is refused at once (1009), not buffered.
         .max_frame_size(MAX_MESSAGE_BYTES)
-        .on_upgrade(move |socket| run(state, s, socket, rate, access, fd.map(|f| f.0))))
+        .on_upgrade(move |socket| {
+            let encoding = q.encoding.unwrap_or_default();
+            run(state, s, socket, rate, encoding, access, fd.map(|f| f.0))
+        }))
 }
 
 /// What the reader hands the writer: a message, or the close frame that ends the connection.
@@ -192,6 +201,7 @@ async fn run(
     s: Arc<Session>,
     socket: WebSocket,
     rate: f64,
+    encoding: FrameEncoding,
     access: Access,
     fd: Option<crate::net::ClientFd>,
 ) {
@@ -273,8 +283,16 @@ async fn run(
                     if last_tick != u64::MAX && expected > 1 {
                         writer_state.metrics.ws_frames_skipped.fetch_add(expected - 1, Ordering::Relaxed);
                     }
-                    let frame = ws_session.state_frame();
-                    if sink.send(Message::Text(Utf8Bytes::from(&*frame))).await.is_err() { break; }
+                    // The session's shared bytes: no copy per viewer.
+                    let frame = ws_session.state_frame(encoding);
+                    let msg = match encoding {
+                        FrameEncoding::Json => match Utf8Bytes::try_from(frame) {
+                            Ok(t) => Message::Text(t),
+                            Err(_) => continue,
+                        },
+                        FrameEncoding::Binary => Message::Binary(frame),
+                    };
+                    if sink.send(msg).await.is_err() { break; }
                     writer_state.metrics.ws_frames_sent.fetch_add(1, Ordering::Relaxed);
                     last_tick = snap.tick;
                     last_sent = Instant::now();

@@ -199,7 +199,7 @@ impl SessionManager {
                 ..Views::default()
             }),
             revision: AtomicU64::new(0),
-            frame_cache: Mutex::new(None),
+            frame_cache: [Mutex::new(None), Mutex::new(None)],
             events,
             scenario: new.scenario,
             guide_writer: new.guide_writer,

@@ -24,13 +24,12 @@ use crate::robot::JointArray;
 use crate::robot::catalogue::RobotEntry;
 use crate::rt::{Command, ManualClock, SessionShared, Snapshot, Worker};
 use crate::scenario::ScenarioDef;
-use serde_json::json;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use tokio::sync::broadcast;
 use vguide_shared::protocol::{
-    ClockKind, Gains, GuideMetrics, GuideRef, GuideVersion, Mode, OperatorState, PlantKind,
-    RecordingState, ServerMessage, SessionState, VmState,
+    ClockKind, FrameEncoding, Gains, GuideMetrics, GuideRef, GuideVersion, Mode, OperatorState,
+    PlantKind, RecordingState, ServerMessage, SessionState, VmState, encode_binary,
 };
 use vguide_shared::{KeyPoint, quat};
 
@@ -100,7 +99,8 @@ pub struct Session {
     /// What frames show of `teach` (kept in step by the teaching calls).
     views: Mutex<Views>,
     revision: AtomicU64,
-    frame_cache: Mutex<Option<(u64, u64, Arc<str>)>>,
+    /// The last state frame in each encoding: (tick, revision, bytes), JSON then binary.
+    frame_cache: [Mutex<Option<(u64, u64, bytes::Bytes)>>; 2],
     pub events: broadcast::Sender<ServerMessage>,
     pub scenario: Option<Arc<ScenarioDef>>,
     /// Whether its recordings may write guides ([`NewSession::guide_writer`]).
@@ -409,12 +409,14 @@ impl Session {
         }
     }
 
-    /// The current state as a WebSocket `state` frame, serialized once per tick and shared
-    /// by every viewer of the session.
-    pub fn state_frame(&self) -> Arc<str> {
+    /// The current state as a WebSocket `state` frame in `encoding` (JSON text, or MessagePack
+    /// for `binary`: docs/architecture.md §6), serialized once per tick and encoding and
+    /// shared by every viewer of the session.
+    pub fn state_frame(&self, encoding: FrameEncoding) -> bytes::Bytes {
         let snap = self.snapshot();
         let rev = self.revision.load(Ordering::Relaxed);
-        let mut cache = self.frame_cache.lock().unwrap_or_else(|p| p.into_inner());
+        let slot = &self.frame_cache[encoding as usize];
+        let mut cache = slot.lock().unwrap_or_else(|p| p.into_inner());
         if let Some((tick, r, frame)) = cache.as_ref()
             && *tick == snap.tick
             && *r == rev
@@ -428,11 +430,21 @@ impl Session {
             state: self.state(&snap),
             server_time_ms,
         };
-        let frame: Arc<str> = serde_json::to_string(&msg)
-            .unwrap_or_else(|e| {
-                json!({"type": "error", "code": "internal", "message": e.to_string()}).to_string()
-            })
-            .into();
+        let frame = match encoding {
+            FrameEncoding::Json => serde_json::to_vec(&msg).map_err(|e| e.to_string()),
+            FrameEncoding::Binary => encode_binary(&msg).map_err(|e| e.to_string()),
+        };
+        let frame = bytes::Bytes::from(frame.unwrap_or_else(|e| {
+            // Never expected (the state is plain data); the viewer shows the error.
+            let err = ServerMessage::Error {
+                code: "internal".into(),
+                message: e,
+            };
+            match encoding {
+                FrameEncoding::Json => serde_json::to_vec(&err).unwrap_or_default(),
+                FrameEncoding::Binary => encode_binary(&err).unwrap_or_default(),
+            }
+        }));
         *cache = Some((snap.tick, rev, frame.clone()));
         frame
     }

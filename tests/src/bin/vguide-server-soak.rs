@@ -1,10 +1,12 @@
 //! Server soak: M realtime sessions (guided, an operator pushing over REST) and N WebSocket
-//! viewers at 60 Hz against the real `vguide-server` binary for T seconds → missed-deadline
-//! fraction, frame latency, server CPU; then REST latency of guide create, sample and edit
-//! while the sessions run.
+//! viewers at 60 Hz (frames in `--encoding json|binary`) against the real `vguide-server`
+//! binary for T seconds → the machine's floor (a thread of this process that only sleeps to
+//! 1 ms absolute deadlines, in the same run), missed deadlines, lateness and tick time, frame
+//! latency, frames per viewer, server CPU and CPU per core; then REST latency of guide create,
+//! sample and edit while the sessions run.
 //!
 //! `cargo build --release -p vguide-server -p vguide-tests && target/release/vguide-server-soak
-//!  --sessions 32 --viewers 200 --seconds 20`
+//!  --sessions 32 --viewers 200 --seconds 20 --encoding binary`
 
 use anyhow::{Context, Result, bail};
 use futures_util::StreamExt;
@@ -22,6 +24,8 @@ struct Args {
     viewers: usize,
     seconds: f64,
     server: PathBuf,
+    /// `json` or `binary` (`?encoding=`).
+    encoding: String,
 }
 
 fn parse() -> Result<Args> {
@@ -31,6 +35,7 @@ fn parse() -> Result<Args> {
         viewers: 200,
         seconds: 20.0,
         server: exe.with_file_name("vguide-server"),
+        encoding: "json".into(),
     };
     let mut it = std::env::args().skip(1);
     while let Some(f) = it.next() {
@@ -40,6 +45,12 @@ fn parse() -> Result<Args> {
             "--viewers" => a.viewers = v()?.parse()?,
             "--seconds" => a.seconds = v()?.parse()?,
             "--server" => a.server = v()?.into(),
+            "--encoding" => {
+                a.encoding = v()?;
+                if !["json", "binary"].contains(&a.encoding.as_str()) {
+                    bail!("--encoding is json or binary");
+                }
+            }
             other => bail!("unknown flag {other}"),
         }
     }
@@ -55,6 +66,50 @@ fn cpu_ticks(pid: u32) -> Result<u64> {
         .split_whitespace()
         .collect();
     Ok(f[11].parse::<u64>()? + f[12].parse::<u64>()?)
+}
+
+/// Busy and total jiffies of each CPU (`/proc/stat`).
+fn cpu_cores() -> Result<Vec<(u64, u64)>> {
+    let stat = std::fs::read_to_string("/proc/stat")?;
+    Ok(stat
+        .lines()
+        .filter(|l| l.starts_with("cpu") && l.as_bytes().get(3).is_some_and(u8::is_ascii_digit))
+        .map(|l| {
+            let f: Vec<u64> = l
+                .split_whitespace()
+                .skip(1)
+                .filter_map(|x| x.parse().ok())
+                .collect();
+            let total: u64 = f.iter().sum();
+            // idle + iowait are not busy.
+            let idle = f.get(3).copied().unwrap_or(0) + f.get(4).copied().unwrap_or(0);
+            (total - idle, total)
+        })
+        .collect())
+}
+
+/// The floor: a thread that sleeps to 1 ms absolute deadlines until `stop`; returns
+/// (deadlines, missed: woke more than one period late).
+fn floor_thread(stop: Arc<AtomicBool>) -> std::thread::JoinHandle<(u64, u64)> {
+    std::thread::spawn(move || {
+        let period = Duration::from_millis(1);
+        let mut next = Instant::now() + period;
+        let (mut n, mut missed) = (0u64, 0u64);
+        while !stop.load(Ordering::Relaxed) {
+            if let Some(d) = next.checked_duration_since(Instant::now()) {
+                std::thread::sleep(d);
+            }
+            let now = Instant::now();
+            n += 1;
+            if now > next + period {
+                missed += 1;
+                // Start over from now, as the server's loop does.
+                next = now;
+            }
+            next += period;
+        }
+        (n, missed)
+    })
 }
 
 fn now_ms() -> f64 {
@@ -130,8 +185,9 @@ async fn main() -> Result<()> {
     for i in 0..a.viewers {
         let s = sessions[i % sessions.len()].clone();
         let (stop, frames, latencies) = (stop.clone(), frames.clone(), latencies.clone());
+        let encoding = a.encoding.clone();
         tasks.push(tokio::spawn(async move {
-            let Ok(mut ws) = s.ws(60.0, false).await else {
+            let Ok(mut ws) = s.ws_encoded(60.0, false, &encoding).await else {
                 return;
             };
             let mut local = Vec::new();
@@ -139,6 +195,16 @@ async fn main() -> Result<()> {
                 match tokio::time::timeout(Duration::from_secs(1), ws.ws.next()).await {
                     Ok(Some(Ok(tokio_tungstenite::tungstenite::Message::Text(t)))) => {
                         if let Ok(v) = serde_json::from_str::<serde_json::Value>(&t)
+                            && v["type"] == "state"
+                        {
+                            frames.fetch_add(1, Ordering::Relaxed);
+                            if let Some(sent) = v["server_time_ms"].as_f64() {
+                                local.push(now_ms() - sent);
+                            }
+                        }
+                    }
+                    Ok(Some(Ok(tokio_tungstenite::tungstenite::Message::Binary(b)))) => {
+                        if let Ok(v) = rmp_serde::from_slice::<serde_json::Value>(&b)
                             && v["type"] == "state"
                         {
                             frames.fetch_add(1, Ordering::Relaxed);
@@ -158,6 +224,9 @@ async fn main() -> Result<()> {
     let before: Vec<_> = futures_util::future::join_all(sessions.iter().map(|s| s.state())).await;
     let frames0 = frames.load(Ordering::Relaxed);
     let cpu0 = cpu_ticks(child.id())?;
+    let cores0 = cpu_cores()?;
+    let floor_stop = Arc::new(AtomicBool::new(false));
+    let floor = floor_thread(floor_stop.clone());
     let t0 = Instant::now();
     let mut k = 0u64;
     while t0.elapsed().as_secs_f64() < a.seconds {
@@ -172,13 +241,35 @@ async fn main() -> Result<()> {
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
     let wall = t0.elapsed().as_secs_f64();
+    floor_stop.store(true, Ordering::Relaxed);
+    let (floor_n, floor_missed) = floor.join().unwrap_or((0, 0));
     let cpu = (cpu_ticks(child.id())? - cpu0) as f64 / 100.0;
+    let per_core: Vec<String> = cpu_cores()?
+        .iter()
+        .zip(&cores0)
+        .map(|((b1, t1), (b0, t0))| {
+            format!(
+                "{:.0} %",
+                100.0 * (b1 - b0) as f64 / (t1 - t0).max(1) as f64
+            )
+        })
+        .collect();
     let frames_n = frames.load(Ordering::Relaxed) - frames0;
     let after: Vec<_> = futures_util::future::join_all(sessions.iter().map(|s| s.state())).await;
     let (mut ticks, mut missed) = (0u64, 0u64);
+    // Each session's histograms (since it started): the median session's, and the worst max.
+    let (mut tick_p50, mut tick_p99, mut late_p50, mut late_p99, mut late_max) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), 0.0f64);
     for (b, a) in before.iter().zip(&after) {
         let (b, a) = (b.as_ref().ok(), a.as_ref().ok());
         if let (Some(b), Some(a)) = (b, a) {
+            let st = &a["stats"];
+            let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+            tick_p50.push(f(&st["tick_us"]["p50"]));
+            tick_p99.push(f(&st["tick_us"]["p99"]));
+            late_p50.push(f(&st["lateness_us"]["p50"]));
+            late_p99.push(f(&st["lateness_us"]["p99"]));
+            late_max = late_max.max(f(&st["lateness_us"]["max"]));
             ticks += a["stats"]["ticks"].as_u64().unwrap_or(0)
                 - b["stats"]["ticks"].as_u64().unwrap_or(0);
             missed += a["stats"]["missed_deadlines"].as_u64().unwrap_or(0)
@@ -213,13 +304,25 @@ async fn main() -> Result<()> {
     }
     let mut lat = latencies.lock().await.clone();
     println!(
-        "server soak: {} realtime sessions, {} WS viewers at 60 Hz, {:.1} s",
-        a.sessions, a.viewers, wall
+        "server soak: {} realtime sessions, {} WS viewers at 60 Hz ({} frames), {:.1} s",
+        a.sessions, a.viewers, a.encoding, wall
+    );
+    println!(
+        "  floor (a thread sleeping to 1 ms deadlines in this run): {floor_missed} of {floor_n} missed ({:.3} %)",
+        100.0 * floor_missed as f64 / floor_n.max(1) as f64
     );
     println!(
         "  ticks {ticks} ({:.1} % of real time), missed deadlines {missed} ({:.3} %)",
         100.0 * ticks as f64 / (a.sessions as f64 * wall * 1000.0),
         100.0 * missed as f64 / ticks.max(1) as f64
+    );
+    println!(
+        "  median session: tick µs p50 {:.1} p99 {:.1}; lateness µs p50 {:.1} p99 {:.1}; worst lateness {:.0} µs",
+        pct(&mut tick_p50, 0.5),
+        pct(&mut tick_p99, 0.5),
+        pct(&mut late_p50, 0.5),
+        pct(&mut late_p99, 0.5),
+        late_max
     );
     println!(
         "  frames {frames_n} ({:.1} per viewer per s of 60), latency ms p50 {:.2} p99 {:.2} max {:.2}",
@@ -229,10 +332,11 @@ async fn main() -> Result<()> {
         pct(&mut lat, 1.0)
     );
     println!(
-        "  server CPU {:.1} s over {:.1} s = {:.0} % of one core",
+        "  server CPU {:.1} s over {:.1} s = {:.0} % of one core; machine per core: {}",
         cpu,
         wall,
-        100.0 * cpu / wall
+        100.0 * cpu / wall,
+        per_core.join(", ")
     );
     println!(
         "  REST ms (p50 / p99): create guide {:.2} / {:.2}, samples(200) {:.2} / {:.2}, edit {:.2} / {:.2}",

@@ -13,7 +13,7 @@ use ewebsock::{WsEvent, WsMessage, WsSender};
 use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
-use vguide_shared::protocol::{ClientMessage, ServerMessage, SessionInfo};
+use vguide_shared::protocol::{ClientMessage, ServerMessage, SessionInfo, decode_binary};
 
 /// Where the next connection goes.
 enum Resolve {
@@ -57,7 +57,8 @@ impl LiveSource {
         ctx: egui::Context,
     ) -> Self {
         let ws_origin = origin.replacen("http", "ws", 1);
-        let mut query = format!("?rate_hz={rate_hz}");
+        // State frames as MessagePack (docs/architecture.md §6): less to parse per frame.
+        let mut query = format!("?rate_hz={rate_hz}&encoding=binary");
         if let Some(t) = token {
             query.push_str(&format!("&token={t}"));
         }
@@ -123,7 +124,9 @@ impl LiveSource {
         let ctx = self.ctx.clone();
         let arrived = Arc::clone(&self.event_arrived_unix_ms);
         let on_event = Box::new(move |ev: WsEvent| {
-            let routine = matches!(&ev, WsEvent::Message(WsMessage::Text(t)) if t.starts_with(r#"{"type":"state""#));
+            // Binary frames are state frames (`?encoding=binary`).
+            let routine = matches!(&ev, WsEvent::Message(WsMessage::Binary(_)))
+                || matches!(&ev, WsEvent::Message(WsMessage::Text(t)) if t.starts_with(r#"{"type":"state""#));
             let _ = tx.send(ev);
             if !routine {
                 arrived.store(js_sys::Date::now().to_bits(), Ordering::Relaxed);
@@ -154,6 +157,10 @@ impl LiveSource {
                             Err(e) => log::warn!("bad server message: {e}"),
                         }
                     }
+                    WsEvent::Message(WsMessage::Binary(b)) => match decode_binary(&b) {
+                        Ok(m) => out.push(SourceEvent::Message(m)),
+                        Err(e) => log::warn!("bad server message: {e}"),
+                    },
                     WsEvent::Message(_) => {}
                     WsEvent::Error(e) => closed = Some(e),
                     WsEvent::Closed => closed = Some("closed".into()),

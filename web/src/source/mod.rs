@@ -78,3 +78,25 @@ pub(crate) mod scripted {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::model::fixtures;
+    use vguide_shared::protocol::{ServerMessage, decode_binary, encode_binary};
+
+    /// A binary state frame (MessagePack) reads back as the message, as its JSON does.
+    #[test]
+    fn binary_state_frames_decode_to_the_message() {
+        let mut state = fixtures::state([0.45, 0.1, 0.3]);
+        state.force = [1.5, -2.25, 1e-9, 0.0, 0.0, 3.0];
+        state.vm = None;
+        let msg = ServerMessage::State {
+            state,
+            server_time_ms: 1.7e12 + 0.125,
+        };
+        let bin = encode_binary(&msg).unwrap();
+        let json = serde_json::to_vec(&msg).unwrap();
+        assert_eq!(decode_binary(&bin).unwrap(), msg);
+        assert!(decode_binary(&json).is_err());
+    }
+}
