@@ -43,8 +43,17 @@ pub fn run(data: &[u8]) -> Result<(), Finding> {
             let _ = f.rt.block_on(f.session.step(TICKS_PER_MESSAGE));
         }
     }
-    let frame: serde_json::Value = serde_json::from_str(&f.session.state_frame())
-        .map_err(|e| Finding(format!("the state frame is not JSON: {e}")))?;
+    let frame: serde_json::Value = serde_json::from_slice(
+        &f.session
+            .state_frame(vguide_shared::protocol::FrameEncoding::Json),
+    )
+    .map_err(|e| Finding(format!("the state frame is not JSON: {e}")))?;
+    // The binary frame is the same message.
+    let bin = f
+        .session
+        .state_frame(vguide_shared::protocol::FrameEncoding::Binary);
+    vguide_shared::protocol::decode_binary(&bin)
+        .map_err(|e| Finding(format!("the binary state frame does not decode: {e}")))?;
     if let Some(path) = null_in_array(&frame, "") {
         return Err(Finding(format!("state frame: null (NaN?) at {path}")));
     }

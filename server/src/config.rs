@@ -37,6 +37,26 @@ pub struct Config {
     /// Real-time worker threads (default: one per core).
     #[arg(long, env = "VGUIDE_RT_WORKERS")]
     pub rt_workers: Option<usize>,
+    /// CPUs the real-time workers run on, e.g. `1` or `2,3` (default: any). With
+    /// `--async-cpus`, the loop and the rest of the server keep to separate cores.
+    #[arg(long, env = "VGUIDE_RT_CPUS", value_delimiter = ',')]
+    pub rt_cpus: Vec<usize>,
+    /// CPUs for everything else: the async runtime, the compute pool, recording writers
+    /// (default: any).
+    #[arg(long, env = "VGUIDE_ASYNC_CPUS", value_delimiter = ',')]
+    pub async_cpus: Vec<usize>,
+    /// Worker threads of the async runtime (default: one per core).
+    #[arg(long, env = "VGUIDE_ASYNC_WORKERS")]
+    pub async_workers: Option<usize>,
+    /// `SCHED_FIFO` priority 1 ‥ 99 of the real-time workers; 0: the normal scheduler.
+    /// Needs root, CAP_SYS_NICE or an rtprio limit (`ulimit -r`); without, each worker warns
+    /// once and runs under the normal scheduler (README, "Performance").
+    #[arg(long, env = "VGUIDE_RT_FIFO_PRIORITY", default_value_t = 50, value_parser = clap::value_parser!(i32).range(0..=99))]
+    pub rt_fifo_priority: i32,
+    /// Lock the process's memory (`mlockall`) so the loop takes no page faults; without the
+    /// privilege, a warning.
+    #[arg(long, env = "VGUIDE_MLOCKALL")]
+    pub mlockall: bool,
     /// If set, creating and editing guides over REST needs `Authorization: Bearer <token>`,
     /// and only sessions created with it may write guides by teaching.
     #[arg(long, env = "VGUIDE_API_TOKEN")]
@@ -215,6 +235,12 @@ impl Config {
             max_sessions: 64,
             session_idle_s: 1800,
             rt_workers: Some(2),
+            rt_cpus: Vec::new(),
+            async_cpus: Vec::new(),
+            async_workers: None,
+            // Tests keep the normal scheduler: a test machine's cores are shared.
+            rt_fifo_priority: 0,
+            mlockall: false,
             api_token: None,
             sessions_need_api_token: false,
             session_creates_per_min: 0,

@@ -22,7 +22,7 @@ pub mod net;
 pub mod recorder;
 pub mod robot;
 pub mod rt;
-mod rtprio;
+pub mod rtprio;
 pub mod scenario;
 pub mod session;
 pub mod sim;

@@ -4,8 +4,7 @@ use anyhow::Context;
 use clap::Parser;
 use vguide_server::config::Config;
 
-#[tokio::main]
-async fn main() -> anyhow::Result<()> {
+fn main() -> anyhow::Result<()> {
     let config = Config::parse();
     config.check_exposure().map_err(anyhow::Error::msg)?;
     tracing_subscriber::fmt()
@@ -13,6 +12,39 @@ async fn main() -> anyhow::Result<()> {
             tracing_subscriber::EnvFilter::try_new(&config.log).context("--log filter")?,
         )
         .init();
+    place_threads(&config);
+    let mut rt = tokio::runtime::Builder::new_multi_thread();
+    rt.enable_all();
+    if let Some(n) = config.async_workers {
+        rt.worker_threads(n.max(1));
+    }
+    rt.build()
+        .context("starting the async runtime")?
+        .block_on(run(config))
+}
+
+/// Where threads run: the main thread's CPUs (`--async-cpus`) are inherited by every thread
+/// started after it (the async runtime, the compute pool, recording writers); the real-time
+/// workers take `--rt-cpus` and `--rt-fifo-priority` when they start.
+fn place_threads(config: &Config) {
+    use vguide_server::rtprio;
+    if config.mlockall
+        && let Err(e) = rtprio::lock_memory()
+    {
+        tracing::warn!(error = %e, "--mlockall: cannot lock memory; pages may fault");
+    }
+    if !config.async_cpus.is_empty()
+        && let Err(e) = rtprio::set_current_thread_cpus(&config.async_cpus)
+    {
+        tracing::warn!(cpus = ?config.async_cpus, error = %e, "--async-cpus: cannot pin");
+    }
+    rtprio::set_rt_placement(rtprio::RtPlacement {
+        rt_cpus: config.rt_cpus.clone(),
+        fifo_priority: (config.rt_fifo_priority > 0).then_some(config.rt_fifo_priority),
+    });
+}
+
+async fn run(config: Config) -> anyhow::Result<()> {
     let listener = tokio::net::TcpListener::bind(config.bind)
         .await
         .with_context(|| format!("binding {}", config.bind))?;

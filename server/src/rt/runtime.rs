@@ -28,6 +28,7 @@ impl Runtime {
                     .name(format!("vguide-rt-{i}"))
                     .spawn(move || {
                         crate::rtprio::tune_current_thread();
+                        crate::rtprio::place_current_rt_thread();
                         while !stop.load(Ordering::Relaxed) {
                             w.run_period();
                         }

@@ -26,6 +26,11 @@ struct Args {
     server: PathBuf,
     /// `json` or `binary` (`?encoding=`).
     encoding: String,
+    /// Extra arguments for the server (`--server-arg --rt-cpus=1`, repeatable).
+    server_args: Vec<String>,
+    /// `SCHED_FIFO` priority of the floor thread (0: the normal scheduler), to compare with
+    /// workers at that priority.
+    floor_fifo: i32,
 }
 
 fn parse() -> Result<Args> {
@@ -36,6 +41,8 @@ fn parse() -> Result<Args> {
         seconds: 20.0,
         server: exe.with_file_name("vguide-server"),
         encoding: "json".into(),
+        server_args: Vec::new(),
+        floor_fifo: 0,
     };
     let mut it = std::env::args().skip(1);
     while let Some(f) = it.next() {
@@ -45,6 +52,8 @@ fn parse() -> Result<Args> {
             "--viewers" => a.viewers = v()?.parse()?,
             "--seconds" => a.seconds = v()?.parse()?,
             "--server" => a.server = v()?.into(),
+            "--server-arg" => a.server_args.push(v()?),
+            "--floor-fifo" => a.floor_fifo = v()?.parse()?,
             "--encoding" => {
                 a.encoding = v()?;
                 if !["json", "binary"].contains(&a.encoding.as_str()) {
@@ -90,8 +99,13 @@ fn cpu_cores() -> Result<Vec<(u64, u64)>> {
 
 /// The floor: a thread that sleeps to 1 ms absolute deadlines until `stop`; returns
 /// (deadlines, missed: woke more than one period late).
-fn floor_thread(stop: Arc<AtomicBool>) -> std::thread::JoinHandle<(u64, u64)> {
+fn floor_thread(stop: Arc<AtomicBool>, fifo: i32) -> std::thread::JoinHandle<(u64, u64)> {
     std::thread::spawn(move || {
+        if fifo > 0
+            && let Err(e) = vguide_server::rtprio::set_current_thread_fifo(fifo)
+        {
+            eprintln!("floor thread: no SCHED_FIFO {fifo}: {e}");
+        }
         let period = Duration::from_millis(1);
         let mut next = Instant::now() + period;
         let (mut n, mut missed) = (0u64, 0u64);
@@ -145,6 +159,7 @@ async fn main() -> Result<()> {
             "--session-creates-per-min",
             "0",
         ])
+        .args(&a.server_args)
         .stdout(Stdio::null())
         .spawn()
         .with_context(|| {
@@ -226,7 +241,7 @@ async fn main() -> Result<()> {
     let cpu0 = cpu_ticks(child.id())?;
     let cores0 = cpu_cores()?;
     let floor_stop = Arc::new(AtomicBool::new(false));
-    let floor = floor_thread(floor_stop.clone());
+    let floor = floor_thread(floor_stop.clone(), a.floor_fifo);
     let t0 = Instant::now();
     let mut k = 0u64;
     while t0.elapsed().as_secs_f64() < a.seconds {
@@ -304,11 +319,12 @@ async fn main() -> Result<()> {
     }
     let mut lat = latencies.lock().await.clone();
     println!(
-        "server soak: {} realtime sessions, {} WS viewers at 60 Hz ({} frames), {:.1} s",
-        a.sessions, a.viewers, a.encoding, wall
+        "server soak: {} realtime sessions, {} WS viewers at 60 Hz ({} frames), {:.1} s; server args {:?}",
+        a.sessions, a.viewers, a.encoding, wall, a.server_args
     );
     println!(
-        "  floor (a thread sleeping to 1 ms deadlines in this run): {floor_missed} of {floor_n} missed ({:.3} %)",
+        "  floor (a thread sleeping to 1 ms deadlines in this run, SCHED_FIFO {}): {floor_missed} of {floor_n} missed ({:.3} %)",
+        a.floor_fifo,
         100.0 * floor_missed as f64 / floor_n.max(1) as f64
     );
     println!(
