@@ -12,30 +12,36 @@ pub(super) struct Hands<'a> {
     pub(super) period_ticks: u64,
     pub(super) time_s: f64,
     pub(super) hand: Target,
-    pub(super) state: Value,
+    /// The session as its last answer showed it.
+    pub(super) state: SessionState,
 }
 
 impl<'a> Hands<'a> {
     pub(super) async fn new(s: &'a SessionHandle, cfg: &TraineeConfig) -> Result<Self> {
-        let state = s.state().await?;
+        let state: SessionState = serde_json::from_value(s.state().await?)?;
         let hand = (
-            vec3(&state["tool"]["position"])?,
-            Some(quat4(&state["tool"]["orientation"])?),
+            Vector3::from(state.tool.position),
+            Some(unit_quat(state.tool.orientation)),
         );
         Ok(Self {
             s,
             period_ticks: ((cfg.hand_period_s * 1000.0).round() as u64).max(2),
-            time_s: state["time_s"].as_f64().context("time_s")?,
+            time_s: state.time_s,
             hand,
             state,
         })
     }
 
     pub(super) fn tool(&self) -> Result<(Vector3<f64>, UnitQuaternion<f64>)> {
-        Ok((
-            vec3(&self.state["tool"]["position"])?,
-            quat4(&self.state["tool"]["orientation"])?,
-        ))
+        let t = &self.state.tool;
+        Ok((Vector3::from(t.position), unit_quat(t.orientation)))
+    }
+
+    /// Takes a session state the server answered.
+    fn took(&mut self, state: Value) -> Result<()> {
+        self.state = serde_json::from_value(state).context("a session state")?;
+        self.time_s = self.state.time_s;
+        Ok(())
     }
 
     /// One hand update held for one period (the operator call runs one tick, the step the rest).
@@ -43,8 +49,8 @@ impl<'a> Hands<'a> {
         self.s
             .hand(target.0.into(), target.1.as_ref().map(wxyz))
             .await?;
-        self.state = self.s.step(self.period_ticks - 1).await?;
-        self.time_s = self.state["time_s"].as_f64().context("time_s")?;
+        let st = self.s.step(self.period_ticks - 1).await?;
+        self.took(st)?;
         self.hand = target;
         Ok(())
     }
@@ -74,15 +80,14 @@ impl<'a> Hands<'a> {
     /// Finishes the recording: the new version.
     pub(super) async fn finish(&mut self, body: Option<&Value>) -> Result<GuideVersion> {
         let v = self.s.finish(body).await?;
-        self.state = self.s.state().await?;
-        self.time_s = self.state["time_s"].as_f64().context("time_s")?;
+        let st = self.s.state().await?;
+        self.took(st)?;
         Ok(serde_json::from_value(v)?)
     }
 
     pub(super) async fn mode(&mut self, mode: &str) -> Result<()> {
-        self.state = self.s.mode(mode).await?;
-        self.time_s = self.state["time_s"].as_f64().context("time_s")?;
-        Ok(())
+        let st = self.s.mode(mode).await?;
+        self.took(st)
     }
 }
 

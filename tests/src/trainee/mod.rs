@@ -24,6 +24,7 @@ use serde_json::{Value, json};
 use std::f64::consts::TAU;
 use vguide_shared::protocol::{
     GuideMetrics, GuideSamples, GuideVersion, RecordingState, ReferenceSample, Scenario,
+    SessionState,
 };
 
 pub use driver::run;

@@ -17,20 +17,6 @@ pub(super) fn unit_quat(q: [f64; 4]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
 }
 
-pub(super) fn vec3(v: &Value) -> Result<Vector3<f64>> {
-    let a = v.as_array().context("expected an array of 3 numbers")?;
-    ensure!(a.len() == 3, "expected 3 numbers, got {}", a.len());
-    let f = |i: usize| a[i].as_f64().context("expected a number");
-    Ok(Vector3::new(f(0)?, f(1)?, f(2)?))
-}
-
-pub(super) fn quat4(v: &Value) -> Result<UnitQuaternion<f64>> {
-    let a = v.as_array().context("expected an array of 4 numbers")?;
-    ensure!(a.len() == 4, "expected 4 numbers, got {}", a.len());
-    let f = |i: usize| a[i].as_f64().context("expected a number");
-    Ok(unit_quat([f(0)?, f(1)?, f(2)?, f(3)?]))
-}
-
 /// Minimum-jerk profile 10τ³ − 15τ⁴ + 6τ⁵ on [0, 1].
 pub(super) fn min_jerk(tau: f64) -> f64 {
     let t = tau.clamp(0.0, 1.0);
