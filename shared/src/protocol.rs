@@ -5,11 +5,16 @@
 use crate::guide::{KeyPoint, Parameterization, Pose};
 use serde::{Deserialize, Serialize};
 
+mod blend;
 mod encoding;
 mod export;
 mod plant;
 mod recordings;
 mod robot;
+pub use blend::{
+    BlendMode, BlendParams, BlendState, DEFAULT_HYSTERESIS_M, DEFAULT_SIGMA_M, DEFAULT_TANK_MAX_J,
+    GuideSelector, GuideWeight, MAX_GUIDES, SetGuidesRequest,
+};
 pub use encoding::{BinaryFrameError, FrameEncoding, decode_binary, encode_binary};
 pub use export::{ExportKeyPoint, GUIDE_EXPORT_FORMAT, GUIDE_EXPORT_FORMAT_VERSION, GuideExport};
 pub use plant::{BridgeCommandKind, BridgeEndpoint, BridgeStatus, PlantKind};
@@ -319,6 +324,10 @@ pub struct SessionState {
     /// The MCAP session recording in progress, if any (docs/recordings.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub session_recording: Option<ActiveRecording>,
+    /// The guides the session follows and their weights (docs/blending.md); absent without
+    /// a guide.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub blend: Option<BlendState>,
 }
 
 /// What a recording is for (paper Sec. 7.4).
@@ -731,6 +740,12 @@ pub enum ServerMessage {
     },
     /// The session's guide changed (new version, hot swap or detach).
     GuideChanged { guide: Option<GuideVersion> },
+    /// The session's guide set changed (attached, a member's new version, a new member):
+    /// every guide of the set and the blend (docs/blending.md).
+    GuideSetChanged {
+        guides: Vec<GuideVersion>,
+        params: BlendParams,
+    },
     /// The recording changed (a record, a finish or a cancel).
     RecordingChanged { recording: Option<RecordingState> },
     /// The controller mode changed.

@@ -49,6 +49,8 @@ pub enum Action {
     StartSessionRecording,
     /// Stop the session's MCAP recording.
     StopSessionRecording,
+    /// Edit this guide of the session's set (its key points become the shown ones).
+    EditMember { id: i64 },
     /// Play, pause, seek or step the replay.
     Replay(ReplayControl),
 }

@@ -6,7 +6,7 @@
 
 use crate::mesh::Mesh;
 use crate::model::readout::surface_below;
-use crate::model::{GuideView, Model};
+use crate::model::{GuideView, MEMBER_COLORS, Model, position_at};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use vguide_shared::KeyPoint;
 use vguide_shared::quat;
@@ -181,8 +181,12 @@ pub fn build(model: &Model, now_s: f64) -> Scene {
         }
     }
     // Guide, preview, ghost.
+    if model.set.is_active() {
+        guide_set(&mut sc, model);
+    }
     let o = &mut sc.opaque;
     match (&model.preview, &model.guide) {
+        _ if model.set.is_active() => {}
         (Some(p), Some(g)) => {
             guide_tube(o, p, PREVIEW_COLOR, 0.003, true);
             guide_tube(
@@ -227,6 +231,70 @@ pub fn build(model: &Model, now_s: f64) -> Scene {
         }
     }
     sc
+}
+
+/// docs/blending.md "State": every guide of the set in its colour, the followed one solid
+/// with its orientation markers and the others faint by weight (α = 0.2 + 0.6·w), and the
+/// virtual mechanisms of the others at their s_i, joined to the tool while they pull.
+/// The edited member is drawn as the viewer has it (its newest version; its preview while a
+/// gizmo drags one of its key points).
+fn guide_set(sc: &mut Scene, model: &Model) {
+    let blend = model.state.as_ref().and_then(|s| s.blend.as_ref());
+    let tool = model
+        .state
+        .as_ref()
+        .map(|s| pose(&s.tool).translation.vector);
+    let edited = model.guide.as_ref().map(|g| g.version.id);
+    for (i, m) in model.set.members.iter().enumerate() {
+        let id = m.view.version.id;
+        let view = match &model.guide {
+            Some(g) if Some(id) == edited => g,
+            _ => &m.view,
+        };
+        let status = blend.and_then(|b| b.guides.iter().find(|g| g.id == id));
+        let followed = blend.map_or(i == 0, |b| {
+            b.guides.get(b.followed).is_some_and(|g| g.id == id)
+        });
+        let w = status.map_or(0.0, |g| g.weight) as f32;
+        let c = MEMBER_COLORS[i % MEMBER_COLORS.len()];
+        if Some(id) == edited
+            && let Some(p) = &model.preview
+        {
+            guide_tube(&mut sc.opaque, p, PREVIEW_COLOR, 0.003, true);
+            guide_tube(
+                &mut sc.transparent,
+                view,
+                [c[0], c[1], c[2], 0.35],
+                0.0025,
+                false,
+            );
+        } else if followed {
+            guide_tube(&mut sc.opaque, view, [c[0], c[1], c[2], 1.0], 0.003, true);
+        } else {
+            let alpha = 0.2 + 0.6 * w;
+            guide_tube(
+                &mut sc.transparent,
+                view,
+                [c[0], c[1], c[2], alpha],
+                0.0025,
+                false,
+            );
+        }
+        // The followed guide's VM is the state's `vm`, drawn with the robot.
+        if !followed
+            && let Some(g) = status
+            && let Some(p) = position_at(view, g.s)
+        {
+            let col = [c[0], c[1], c[2], 0.35 + 0.65 * w];
+            sc.transparent.add_sphere(&p, 0.0035, col, 8, 12);
+            if let Some(t) = tool
+                && w > 0.05
+            {
+                sc.transparent
+                    .add_cylinder_between(&p, &t, 0.0012, col, 6, false);
+            }
+        }
+    }
 }
 
 /// The depth cue of the TCP: a vertical line down to the surface below it (the board in a

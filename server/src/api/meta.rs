@@ -40,7 +40,7 @@ use vguide_shared::protocol::{
         super::sessions::create_session, super::sessions::list_sessions, super::sessions::get_session,
         super::sessions::session_info, instances,
         super::sessions::delete_session, super::sessions::step, super::sessions::set_mode,
-        super::sessions::set_guide, super::sessions::set_operator, super::sessions::set_gains,
+        super::sessions::set_guide, super::guide_sets::set_guides, super::sessions::set_operator, super::sessions::set_gains,
         super::sessions::reset, super::teach::record, super::teach::finish, super::teach::cancel, super::teach::stop_sampling,
         super::ws::upgrade,
         super::recordings::start, super::recordings::stop, super::recordings::list,

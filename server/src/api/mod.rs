@@ -7,6 +7,7 @@ pub mod error;
 pub mod export;
 pub mod extract;
 pub mod forward;
+pub mod guide_sets;
 pub mod guides;
 pub mod host;
 pub mod meta;
@@ -150,6 +151,7 @@ pub fn app(state: AppState) -> Router {
     // Session routes answer for sessions on other instances too (docs/cluster.md).
     let session_routes = Router::new()
         .merge(sessions::routes())
+        .merge(guide_sets::routes())
         .merge(teach::routes())
         .merge(ws::routes())
         .merge(recordings::session_routes())

@@ -218,19 +218,28 @@ async fn run(
     let (rate_tx, mut rate_rx) = watch::channel(rate);
     let (reply_tx, mut reply_rx) = mpsc::channel::<Reply>(32);
     let mut events = s.events.subscribe();
+    let (guide, set) = {
+        let teach = s.teach.lock().await;
+        let set = teach
+            .set
+            .as_ref()
+            .map(|set| ServerMessage::GuideSetChanged {
+                guides: set
+                    .members
+                    .iter()
+                    .map(|m| (*m.guide.version).clone())
+                    .collect(),
+                params: set.params,
+            });
+        (teach.guide.as_ref().map(|g| (*g.version).clone()), set)
+    };
     let hello = ServerMessage::Hello {
         protocol_version: PROTOCOL_VERSION,
         session: s.id.clone(),
         can_control: access == Access::Operator,
         rate_hz: rate,
         robot: s.robot.description.clone(),
-        guide: s
-            .teach
-            .lock()
-            .await
-            .guide
-            .as_ref()
-            .map(|g| (*g.version).clone()),
+        guide,
         scenario: s.scenario.as_ref().map(|sc| sc.name.clone()),
     };
     // Writer: frames at the client's rate, events, replies.
@@ -238,6 +247,12 @@ async fn run(
     let ws_session = s.clone();
     let writer = tokio::spawn(async move {
         if sink.send(text(&hello)).await.is_err() {
+            return;
+        }
+        // A session with a guide set: the set follows the hello (docs/blending.md "State").
+        if let Some(set) = &set
+            && sink.send(text(set)).await.is_err()
+        {
             return;
         }
         let period = |r: f64| Duration::from_secs_f64(1.0 / r);

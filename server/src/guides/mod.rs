@@ -448,6 +448,12 @@ impl Guides {
                 continue;
             }
             let mut teach = s.teach.lock().await;
+            if teach.set.is_some() {
+                if let Err(e) = s.swap_into_set(&mut teach, v.clone(), true) {
+                    tracing::warn!(session = %s.id, error = %e, "could not hot-swap a new guide version");
+                }
+                continue;
+            }
             let newer = teach
                 .guide
                 .as_ref()

@@ -2,12 +2,15 @@
 //! tick ([`Snapshot`]).
 
 use super::FAULTS_KEPT;
+use crate::control::GuideStatus;
 use crate::control::{ActiveGuide, OperatorAction};
 use crate::robot::{JointArray, MAX_DOF};
 use nalgebra::Isometry3;
 use std::sync::Arc;
 use vguide_shared::KeyPoint;
-use vguide_shared::protocol::{Fault, Gains, GuideRef, HandPose, Mode, TickStats};
+use vguide_shared::protocol::{
+    BlendParams, Fault, Gains, GuideRef, HandPose, MAX_GUIDES, Mode, TickStats,
+};
 
 /// A command for a session's real-time core.
 #[derive(Debug)]
@@ -16,6 +19,12 @@ pub enum Command {
     SetOperator(OperatorAction),
     /// Attach, replace (hot swap) or detach the guide.
     SetGuide(Option<Arc<ActiveGuide>>),
+    /// Attach or hot-swap a set of guides (the leading `Some`s) blended by `params`
+    /// (docs/blending.md).
+    SetGuides {
+        guides: [Option<Arc<ActiveGuide>>; MAX_GUIDES],
+        params: BlendParams,
+    },
     SetGains(Gains),
     /// Teleport the arm to a configuration at rest (scenario start, tests); it also becomes
     /// the rest posture of a 7-joint arm's null space.
@@ -56,6 +65,17 @@ pub struct Snapshot {
     pub fault_count: u64,
     pub world_from_link: [Isometry3<f64>; MAX_DOF],
     pub sampling: bool,
+    pub blend: BlendSnapshot,
+}
+
+/// The guide set as of a tick (docs/blending.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BlendSnapshot {
+    pub params: BlendParams,
+    /// One entry per guide of the set, in its order.
+    pub guides: [Option<GuideStatus>; MAX_GUIDES],
+    pub followed: usize,
+    pub tank_j: f64,
 }
 
 impl Default for Snapshot {
@@ -80,6 +100,7 @@ impl Default for Snapshot {
             fault_count: 0,
             world_from_link: [Isometry3::identity(); MAX_DOF],
             sampling: false,
+            blend: BlendSnapshot::default(),
         }
     }
 }

@@ -8,7 +8,7 @@ use super::{COMMAND_QUEUE, DT_S, FAULTS_KEPT, PERIOD_NS};
 /// A measured tool force above this holds the arm (friction handling as for a held hand), N.
 const HELD_FORCE_N: f64 = 2.0;
 use super::plant::{ExternalPlant, Plant};
-use crate::control::{GuideController, HandModel, JointState, OperatorAction, joint_torques};
+use crate::control::{GuideSet, HandModel, JointState, OperatorAction, joint_torques};
 use crate::robot::{GRAVITY_M_PER_S2, JointArray, Kinematics, MAX_DOF, RobotModel};
 use crate::sim::Sim;
 use nalgebra::{Vector3, Vector6};
@@ -36,7 +36,7 @@ pub struct SessionCore {
     pub(super) shared: Arc<SessionShared>,
     model: Arc<RobotModel>,
     plant: Plant,
-    ctrl: GuideController,
+    ctrl: GuideSet,
     operator: OperatorAction,
     hand: HandModel,
     kin: Kinematics,
@@ -93,7 +93,7 @@ impl SessionCore {
             shared,
             model,
             plant,
-            ctrl: GuideController::new(gains),
+            ctrl: GuideSet::new(gains),
             operator: OperatorAction::Released,
             hand: HandModel::default(),
             kin,
@@ -151,17 +151,36 @@ impl SessionCore {
             Command::SetGuide(g) => {
                 let valid = g.as_ref().is_none_or(|g| g.spline.s_max().is_finite());
                 if valid {
-                    if let Some(old) = self.ctrl.set_guide(g, &self.kin.world_from_tcp) {
-                        // Dropped by the next non-real-time caller of `send`/`snapshot`.
-                        let _ = self.shared.retired.push(old);
-                    }
+                    // Old guides are dropped by the next non-real-time caller of
+                    // `send`/`snapshot`.
+                    let retired = &self.shared.retired;
+                    self.ctrl
+                        .set_guide(g, &self.kin.world_from_tcp, &mut |old| {
+                            let _ = retired.push(old);
+                        });
+                } else {
+                    self.fault(FaultKind::GuideRejected);
+                }
+            }
+            Command::SetGuides { guides, params } => {
+                let valid = params.validate().is_ok()
+                    && guides
+                        .iter()
+                        .flatten()
+                        .all(|g| g.spline.s_max().is_finite());
+                if valid {
+                    let retired = &self.shared.retired;
+                    self.ctrl
+                        .set_guides(guides, params, &self.kin.world_from_tcp, &mut |old| {
+                            let _ = retired.push(old);
+                        });
                 } else {
                     self.fault(FaultKind::GuideRejected);
                 }
             }
             Command::SetGains(g) => {
                 if g.validate().is_ok() {
-                    self.ctrl.gains = g;
+                    self.ctrl.set_gains(g);
                 } else {
                     self.fault(FaultKind::NonFiniteCommand);
                 }
@@ -172,11 +191,8 @@ impl SessionCore {
                     self.model.forward(&q, &GRAVITY_M_PER_S2, &mut self.kin);
                     self.last_finite = (q, [0.0; MAX_DOF]);
                     self.q_rest = q;
-                    if let Some(g) = self.ctrl.guide().cloned() {
-                        // Re-anchor the VM at the new tool pose.
-                        self.ctrl.set_guide(None, &self.kin.world_from_tcp);
-                        self.ctrl.set_guide(Some(g), &self.kin.world_from_tcp);
-                    }
+                    // Re-anchor the VMs at the new tool pose.
+                    self.ctrl.reanchor(&self.kin.world_from_tcp);
                 } else {
                     self.fault(FaultKind::NonFiniteCommand);
                 }
@@ -266,7 +282,7 @@ impl SessionCore {
                 q_rest: &self.q_rest,
             },
             &guide_wrench,
-            &self.ctrl.gains,
+            self.ctrl.gains(),
             held,
         );
         if !tau.iter().all(|v| v.is_finite()) {
@@ -355,6 +371,12 @@ impl SessionCore {
             fault_count: self.fault_count,
             world_from_link: self.kin.world_from_link,
             sampling: self.sample_period_ticks > 0,
+            blend: super::command::BlendSnapshot {
+                params: *self.ctrl.params(),
+                guides: *self.ctrl.status(),
+                followed: self.ctrl.followed(),
+                tank_j: self.ctrl.tank_j(),
+            },
         };
         self.last = snap;
         if let Ok(mut s) = self.shared.snapshot.try_lock() {
@@ -435,11 +457,7 @@ impl SessionCore {
         }
         if reanchor {
             self.model.forward(&q, &GRAVITY_M_PER_S2, &mut self.kin);
-            if let Some(g) = self.ctrl.guide().cloned() {
-                // `g` keeps the guide alive: nothing is freed on this thread.
-                self.ctrl.set_guide(None, &self.kin.world_from_tcp);
-                self.ctrl.set_guide(Some(g), &self.kin.world_from_tcp);
-            }
+            self.ctrl.reanchor(&self.kin.world_from_tcp);
         }
     }
 

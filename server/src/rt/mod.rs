@@ -22,7 +22,7 @@ pub mod tap;
 pub mod worker;
 
 pub use clock::{Clock, ManualClock, RealClock};
-pub use command::{Command, Snapshot};
+pub use command::{BlendSnapshot, Command, Snapshot};
 pub use core::SessionCore;
 pub use histogram::{Histogram, SessionTiming};
 pub use plant::{ExternalCommand, ExternalPlant, Plant};

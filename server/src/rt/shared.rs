@@ -47,7 +47,7 @@ impl SessionShared {
             commands: ArrayQueue::new(COMMAND_QUEUE),
             snapshot: Mutex::new(Snapshot::default()),
             samples: ArrayQueue::new(SAMPLE_QUEUE),
-            retired: ArrayQueue::new(16),
+            retired: ArrayQueue::new(2 * vguide_shared::protocol::MAX_GUIDES + 8),
             stop: AtomicBool::new(false),
             stopped: AtomicBool::new(false),
             dropped_samples: AtomicU64::new(0),

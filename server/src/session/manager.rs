@@ -275,11 +275,12 @@ impl SessionManager {
         Some(s)
     }
 
-    /// Sessions whose attached guide is guide `id` (the caller checks `follow_latest`).
+    /// Sessions whose attached guide, or a guide of whose set, is guide `id` (the caller
+    /// checks whether they follow new versions).
     pub fn with_guide(&self, id: i64) -> Vec<Arc<Session>> {
         self.list()
             .into_iter()
-            .filter(|s| s.attached_guide().is_some_and(|g| g.id == id))
+            .filter(|s| s.uses_guide(id))
             .collect()
     }
 

@@ -8,6 +8,7 @@ mod manager;
 mod operator;
 mod persist;
 mod recording;
+mod set;
 
 pub use cluster::{Cluster, ClusterError, Placement, Whereabouts, ws_url};
 pub use error::SessionError;
@@ -17,6 +18,7 @@ pub use operator::{
 };
 pub use persist::{Instance, LEASE_MS, Persistence, RestoreError, RestoreReport, SAVE_PERIOD};
 pub use recording::Recording;
+pub use set::{GuideSetState, SetMember};
 
 use crate::auth::{AuthError, tokens_equal};
 use crate::control::ActiveGuide;
@@ -46,6 +48,30 @@ pub const MIN_RECORD_SPACING_M: f64 = 0.002;
 /// a longer run is several calls, each cheap to abandon).
 pub const MAX_STEP_TICKS: u64 = 20_000;
 
+/// What a state frame shows of the guide set (none without a set).
+fn blend_state(b: &crate::rt::BlendSnapshot) -> Option<vguide_shared::protocol::BlendState> {
+    let guides: Vec<_> = b
+        .guides
+        .iter()
+        .flatten()
+        .map(|g| vguide_shared::protocol::GuideWeight {
+            id: g.guide.id,
+            version: g.guide.version,
+            s: g.s,
+            weight: g.weight,
+            distance_m: g.distance_m,
+        })
+        .collect();
+    // A single guide (`PUT …/guide`, or a one-guide `single` set) shows no `blend`.
+    let is_set = guides.len() > 1 || b.params.blend != vguide_shared::protocol::BlendMode::Single;
+    (is_set && !guides.is_empty()).then(|| vguide_shared::protocol::BlendState {
+        params: b.params,
+        followed: b.followed.min(guides.len() - 1),
+        guides,
+        tank_j: b.tank_j,
+    })
+}
+
 /// A guide version with its built spline, as a session holds it: the version object for
 /// clients and the [`ActiveGuide`] the real-time core follows. Built once per version (the
 /// guides module caches them).
@@ -70,6 +96,9 @@ pub struct Teach {
     /// Follow new versions of the attached guide (false when a version was pinned).
     pub follow_latest: bool,
     pub recording: Option<Recording>,
+    /// The guide set, when the session follows several guides (`guide` is then the member
+    /// the operator followed when the recording started, docs/blending.md "Teaching").
+    pub set: Option<GuideSetState>,
 }
 
 impl Teach {
@@ -124,6 +153,8 @@ struct Views {
     gains: Gains,
     /// The guide version last attached (the core's snapshot shows it a tick or more later).
     guide: Option<GuideRef>,
+    /// The guides of the set, if the session has one.
+    set: Vec<GuideRef>,
     /// The MCAP recording in progress (set by [`crate::recorder`]).
     session_recording: Option<vguide_shared::protocol::ActiveRecording>,
 }
@@ -338,8 +369,10 @@ impl Session {
     ) -> Result<(), SessionError> {
         self.send(Command::SetGuide(guide.as_ref().map(|g| g.active.clone())))?;
         teach.follow_latest = follow && guide.is_some();
+        teach.set = None;
         {
             let mut v = self.views.lock().unwrap_or_else(|p| p.into_inner());
+            v.set.clear();
             v.follow_latest = teach.follow_latest;
             v.guide = guide.as_ref().map(|g| g.active.guide);
         }
@@ -406,6 +439,7 @@ impl Session {
             },
             bridge: self.bridge.as_ref().map(crate::bridge::Bridge::status),
             session_recording: views.session_recording.clone(),
+            blend: blend_state(&snap.blend),
         }
     }
 

@@ -80,6 +80,20 @@ impl Teaching {
         Ok(())
     }
 
+    /// Attaches a guide set (docs/blending.md); refused while a recording is in progress.
+    pub async fn attach_set(
+        &self,
+        s: &Session,
+        set: crate::session::GuideSetState,
+    ) -> Result<(), TeachError> {
+        let mut teach = s.teach.lock().await;
+        if teach.recording.is_some() {
+            return Err(TeachError::GuideChangeDuringRecording);
+        }
+        s.attach_set(&mut teach, set)?;
+        Ok(())
+    }
+
     /// The record button: validates everything first (a rejected record changes nothing),
     /// then records the tool pose or starts continuous sampling.
     pub async fn record(
@@ -99,6 +113,16 @@ impl Teaching {
             && r.kind != kind
         {
             return Err(TeachError::RecordingInProgress { kind: r.kind });
+        }
+        if teach.recording.is_none()
+            && let Some(set) = &teach.set
+            && let Some(m) = snap.guide.and_then(|g| set.member(g.id))
+        {
+            // docs/blending.md "Teaching": a recording refines the guide the operator follows
+            // when it starts.
+            let followed = m.guide.clone();
+            s.refresh_metrics(Some(&followed));
+            teach.guide = Some(followed);
         }
         if matches!(kind, RecordingKind::Orientation | RecordingKind::Portion)
             && teach.guide.is_none()
@@ -246,7 +270,9 @@ impl Teaching {
         };
         // Hot-swap the new version into this session (followers got it already; this also
         // covers a new guide and a session pinned to a version).
-        if teach.guide.as_ref().map(BuiltGuide::key) != Some(made.key()) {
+        if teach.set.is_some() && s.swap_into_set(&mut teach, made.clone(), false)? {
+            // A member's new version, or a new guide that joined the set.
+        } else if teach.guide.as_ref().map(BuiltGuide::key) != Some(made.key()) {
             let follow = teach.follow_latest
                 || teach
                     .guide

@@ -63,6 +63,11 @@ impl AppState {
                         .start_session_recording(id, &StartSessionRecording::default());
                 }
             }
+            Action::EditMember { id } => {
+                if self.model.edit_member(id) {
+                    self.fetch_versions();
+                }
+            }
             Action::Replay(c) => {
                 if let Some(s) = &mut self.source {
                     s.control(c);

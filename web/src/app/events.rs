@@ -197,7 +197,7 @@ impl AppState {
         self.fetch_versions();
     }
 
-    fn fetch_versions(&self) {
+    pub(super) fn fetch_versions(&self) {
         if let Some(g) = &self.model.guide {
             self.api.versions(g.version.id);
         }

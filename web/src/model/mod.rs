@@ -3,11 +3,13 @@
 //! previous version, plots, undo/redo. The app feeds it (`app::AppState`); the panels and the
 //! 3D view draw it and return actions.
 
+mod guide_set;
 mod guide_view;
 mod plots;
 pub mod readout;
 mod robot_meshes;
 
+pub use guide_set::{GuideSetView, MEMBER_COLORS, SetMember, position_at};
 pub use guide_view::GuideView;
 pub use plots::{PLOT_WINDOW_S, Plots};
 pub use readout::ReferenceReadout;
@@ -64,6 +66,9 @@ pub struct Model {
     /// they are here, the robot's `fallback` shapes are not drawn.
     pub robot_meshes: Option<Arc<RobotMeshSet>>,
     pub guide: Option<GuideView>,
+    /// The session's guide set, when it follows several guides (docs/blending.md); `guide`
+    /// is then the member being edited.
+    pub set: GuideSetView,
     /// Previous version and when it was replaced (s, viewer clock).
     pub ghost: Option<(GuideView, f64)>,
     /// Local preview during a gizmo drag.
@@ -188,6 +193,21 @@ impl Model {
         true
     }
 
+    /// Edits member `id` of the set (its key points become the shown ones); returns true
+    /// when the version list should be re-fetched.
+    pub fn edit_member(&mut self, id: i64) -> bool {
+        let Some(i) = self.set.index_of(id) else {
+            return false;
+        };
+        if self.guide.as_ref().is_some_and(|g| g.version.id == id) {
+            return false;
+        }
+        let v = self.set.members[i].view.version.clone();
+        self.selected = None;
+        // Another guide: no ghost, so the time does not matter.
+        self.set_guide(Some(v), 0.0)
+    }
+
     /// The server answered an edit of ours with `version`: it is shown (unless the
     /// WebSocket's event showed it first); the history sees it in [`Self::set_guide`].
     pub fn apply_edit(&mut self, version: GuideVersion, now_s: f64) {
@@ -228,6 +248,8 @@ impl Model {
                 self.session_id = Some(session);
                 self.can_control = can_control;
                 self.robot = Some(robot);
+                // A set, if the session has one, follows in `guide_set_changed`.
+                self.set.clear();
                 self.set_guide(guide, now_s);
                 true
             }
@@ -238,6 +260,7 @@ impl Model {
                 self.frames += 1;
                 self.frame_latency_ms = (now_unix_ms - server_time_ms).max(0.0);
                 self.plots.push(&state);
+                self.set.observe(&state);
                 let sampling = state.recording.as_ref().is_some_and(|r| r.sampling);
                 self.sampling_since_s = match (sampling, self.sampling_since_s) {
                     (true, None) => Some(state.time_s),
@@ -259,7 +282,22 @@ impl Model {
                 self.state = Some(state);
                 false
             }
-            ServerMessage::GuideChanged { guide } => self.set_guide(guide, now_s),
+            ServerMessage::GuideChanged { guide } => {
+                // The server sends it when a single guide replaces the set.
+                self.set.clear();
+                self.set_guide(guide, now_s)
+            }
+            ServerMessage::GuideSetChanged { guides, params } => {
+                // The member being edited stays edited (at its newest version).
+                let edited = self.guide.as_ref().map(|g| g.version.id);
+                let pick = guides
+                    .iter()
+                    .find(|v| Some(v.id) == edited)
+                    .or(guides.first())
+                    .cloned();
+                self.set.replace(guides, params);
+                self.set_guide(pick, now_s)
+            }
             ServerMessage::RecordingChanged { recording } => {
                 if let Some(st) = &mut self.state {
                     st.recording = recording;
@@ -421,6 +459,7 @@ pub(crate) mod fixtures {
             plant: Default::default(),
             bridge: None,
             session_recording: None,
+            blend: None,
         }
     }
 

@@ -6,6 +6,7 @@ pub mod alert;
 pub mod controls;
 pub mod footer;
 pub mod gains;
+pub mod guide_set;
 pub mod key_points;
 pub mod plots;
 pub mod recording;
@@ -48,6 +49,11 @@ pub fn side_panels(
     actions.extend(section(ui, "Teaching", true, |ui| {
         teaching::show(ui, model)
     }));
+    if model.set.is_active() {
+        actions.extend(section(ui, "Guides followed", true, |ui| {
+            guide_set::show(ui, model)
+        }));
+    }
     actions.extend(section(ui, "Guide and versions", true, |ui| {
         versions::show(ui, model, gizmo_kind)
     }));

@@ -9,6 +9,9 @@ use vguide_shared::XSpline;
 use vguide_shared::protocol::{Gains, GuideRef, HandPose, Mode};
 use vguide_shared::quat::{self, Quat};
 
+pub mod blend;
+pub use blend::{BlendOutput, GuideSet, GuideStatus};
+
 /// Time over which the guide force ramps in when a guided mode is entered (s): switching from
 /// `free` to a guided mode while off the guide would otherwise be a force step of K·d.
 pub const ENGAGE_RAMP_S: f64 = 0.2;
@@ -47,7 +50,7 @@ pub struct VmSample {
 }
 
 /// What the controller computed this tick.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct GuideOutput {
     /// The guide's wrench on the tool `[f; τ]`, world (after β, ramp and saturation).
     pub wrench: Vector6<f64>,
@@ -56,6 +59,43 @@ pub struct GuideOutput {
     pub vm: Option<VmSample>,
     /// True while a guided mode is still approaching the guide (capped force).
     pub approaching: bool,
+    /// d = ‖X − X_vm‖_L, the L-weighted distance of the tool to the VM, m (0 without a guide).
+    pub distance_m: f64,
+    /// H, the energy stored in the guide's spring as it acts this tick, J
+    /// ([`spring_energy_j`]; docs/blending.md "Passivity").
+    pub spring_energy_j: f64,
+    /// D, the power the guide's damping dissipates this tick, W:
+    /// (Ẋ − Ẋ_vm)ᵀ·B·(Ẋ − Ẋ_vm), times the factor that scales Eq. (4) (β, ramp).
+    pub dissipation_w: f64,
+}
+
+/// The potential of one half (force or torque) of a saturated spring, J: ½·eᵀKe while
+/// |Ke| ≤ F_max, beyond it the constant-force continuation F_max·|e| − F_max²·|e|/(2·|Ke|)
+/// (for an isotropic K: F_max·|e| − F_max²/2k, the work a force capped at F_max does).
+#[inline]
+fn saturated_potential(k: &Vector3<f64>, e: &Vector3<f64>, max: f64) -> f64 {
+    let ke = k.component_mul(e);
+    let f = ke.norm();
+    if f <= max {
+        0.5 * e.dot(&ke)
+    } else {
+        let d = e.norm();
+        max * d - max * max * d / (2.0 * f)
+    }
+}
+
+/// docs/blending.md "Passivity": H = scale·(U(K_p, e_p, F_max) + U(K_r, e_r, τ_max)), the
+/// energy the guide's (saturated) spring holds at the pose error e = X − X_vm, with `scale`
+/// the factor applied to Eq. (4) this tick (β times the engagement ramp).
+#[inline]
+pub fn spring_energy_j(k: &Vector6<f64>, e: &Vector6<f64>, gains: &Gains, scale: f64) -> f64 {
+    let kp = k.fixed_rows::<3>(0).into_owned();
+    let kr = k.fixed_rows::<3>(3).into_owned();
+    let ep = e.fixed_rows::<3>(0).into_owned();
+    let er = e.fixed_rows::<3>(3).into_owned();
+    scale
+        * (saturated_potential(&kp, &ep, gains.max_force_n)
+            + saturated_potential(&kr, &er, gains.max_torque_n_m))
 }
 
 /// The controller produced a non-finite value.
@@ -284,12 +324,28 @@ impl GuideController {
         twist: &Vector6<f64>,
         dt_s: f64,
     ) -> Result<GuideOutput, NonFinite> {
+        self.update_tracking(tool, twist, dt_s, false)
+    }
+
+    /// [`Self::update`]; with `by_projection` the VM follows the tool's closest point (as in
+    /// `free`) instead of Eq. (9): a guide of a set with (almost) no weight
+    /// (docs/blending.md "Virtual mechanisms of the others").
+    pub fn update_tracking(
+        &mut self,
+        tool: &Isometry3<f64>,
+        twist: &Vector6<f64>,
+        dt_s: f64,
+        by_projection: bool,
+    ) -> Result<GuideOutput, NonFinite> {
         let Some(guide) = &self.guide else {
             return Ok(GuideOutput {
                 wrench: Vector6::zeros(),
                 beta: 0.0,
                 vm: None,
                 approaching: false,
+                distance_m: 0.0,
+                spring_energy_j: 0.0,
+                dissipation_w: 0.0,
             });
         };
         let g = &self.gains;
@@ -311,9 +367,10 @@ impl GuideController {
         let f_c = -k.component_mul(&e) + b.component_mul(&(x_vm_dot - twist));
         // Soft guide: Y = ‖X − X_vm‖_L / d_max.
         let l = g.lever_arm_m;
-        let y = (e.fixed_rows::<3>(0).norm_squared() + l * l * e.fixed_rows::<3>(3).norm_squared())
-            .sqrt()
-            / g.d_max_m;
+        let distance_m = (e.fixed_rows::<3>(0).norm_squared()
+            + l * l * e.fixed_rows::<3>(3).norm_squared())
+        .sqrt();
+        let y = distance_m / g.d_max_m;
         let beta = match self.mode {
             Mode::Soft => soft_beta(y),
             Mode::Free => 0.0,
@@ -338,13 +395,26 @@ impl GuideController {
             }
             None => None,
         };
-        let (s_vm, s_dot) = if beta == 0.0 || approach.is_some() {
+        let (s_vm, s_dot) = if beta == 0.0 || approach.is_some() || by_projection {
             // No guide force (`free`, or `soft` beyond d_max): the VM only has to stay at the
             // tool's closest point for when the guide engages again. Eq. (9)'s explicit Euler
             // step is not stable far from the guide (the distance's curvature along s then
             // exceeds 2/dt), so the VM is re-projected (warm-started) instead.
             let pr = spline.project_local(&p, q, self.s_vm);
-            (pr.s, (pr.s - self.s_vm) / dt_s)
+            let s_dot = if by_projection && beta != 0.0 && approach.is_none() {
+                // A guide of a set that still acts (with a small weight): ṡ is the tool's
+                // velocity along the tangent, ⟨J_s, Ẋ⟩_L / ⟨J_s, J_s⟩_L, not the jump to the
+                // closest point, which would show in Eq. (4)'s damping as a force step.
+                let lw = |a: &Vector6<f64>, b: &Vector6<f64>| {
+                    a.fixed_rows::<3>(0).dot(&b.fixed_rows::<3>(0))
+                        + l * l * a.fixed_rows::<3>(3).dot(&b.fixed_rows::<3>(3))
+                };
+                let jj = lw(&js, &js);
+                if jj > 0.0 { lw(&js, twist) / jj } else { 0.0 }
+            } else {
+                (pr.s - self.s_vm) / dt_s
+            };
+            (pr.s, s_dot)
         } else {
             // Eq. (9).
             let s_cons = self.s_vm.clamp(0.0, spline.s_max());
@@ -371,6 +441,23 @@ impl GuideController {
             self.handover = None;
         }
         saturate(&mut wrench, g.max_force_n, g.max_torque_n_m)?;
+        // What the spring holds and the damping dissipates, for the blend's energy tank. An
+        // approach is a spring capped at the approach's force (its handover is not counted).
+        let (spring_energy_j, dissipation_w) = if approach.is_some() {
+            let caps = Gains {
+                max_force_n: APPROACH_MAX_FORCE_N,
+                max_torque_n_m: APPROACH_MAX_TORQUE_N_M,
+                ..*g
+            };
+            (spring_energy_j(&k, &e, &caps, 1.0), 0.0)
+        } else {
+            let scale = beta * self.engage;
+            let rel = twist - x_vm_dot;
+            (
+                spring_energy_j(&k, &e, g, scale),
+                scale * rel.dot(&b.component_mul(&rel)),
+            )
+        };
         if !(s_dot.is_finite() && s_vm.is_finite() && wrench.iter().all(|v| v.is_finite())) {
             return Err(NonFinite);
         }
@@ -387,6 +474,9 @@ impl GuideController {
             beta,
             vm: Some(vm),
             approaching: approach.is_some(),
+            distance_m,
+            spring_energy_j,
+            dissipation_w,
         })
     }
 }
