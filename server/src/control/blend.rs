@@ -207,10 +207,8 @@ impl GuideSet {
         self.len = len;
         self.params = params;
         self.tank_j = self.tank_j.min(params.tank_max_j);
-        if len == 0 {
-            self.status = [None; MAX_GUIDES];
-            self.weights = [0.0; MAX_GUIDES];
-        }
+        self.status[len..].fill(None);
+        self.weights[len..].fill(0.0);
     }
 
     /// Re-anchors every VM at the tool (after a teleport or a bridge resuming).
