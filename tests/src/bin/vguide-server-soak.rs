@@ -6,11 +6,11 @@
 //! sample and edit while the sessions run.
 //!
 //! `cargo build --release -p vguide-server -p vguide-tests && target/release/vguide-server-soak
-//!  --sessions 32 --viewers 200 --seconds 20 --encoding binary`
+//!  --sessions 32 --viewers 200 --seconds 20 --encoding binary [--guides 8]`
 
 use anyhow::{Context, Result, bail};
 use futures_util::StreamExt;
-use serde_json::json;
+use serde_json::{Value, json};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::sync::Arc;
@@ -31,6 +31,9 @@ struct Args {
     /// `SCHED_FIFO` priority of the floor thread (0: the normal scheduler), to compare with
     /// workers at that priority.
     floor_fifo: i32,
+    /// Guides per session (1: `guide_id` at creation; more: a `probabilistic` set of copies
+    /// of the guide 1 cm apart, docs/blending.md).
+    guides: usize,
 }
 
 fn parse() -> Result<Args> {
@@ -43,6 +46,7 @@ fn parse() -> Result<Args> {
         encoding: "json".into(),
         server_args: Vec::new(),
         floor_fifo: 0,
+        guides: 1,
     };
     let mut it = std::env::args().skip(1);
     while let Some(f) = it.next() {
@@ -54,6 +58,12 @@ fn parse() -> Result<Args> {
             "--server" => a.server = v()?.into(),
             "--server-arg" => a.server_args.push(v()?),
             "--floor-fifo" => a.floor_fifo = v()?.parse()?,
+            "--guides" => {
+                a.guides = v()?.parse()?;
+                if !(1..=8).contains(&a.guides) {
+                    bail!("--guides is 1 to 8");
+                }
+            }
             "--encoding" => {
                 a.encoding = v()?;
                 if !["json", "binary"].contains(&a.encoding.as_str()) {
@@ -185,12 +195,35 @@ async fn main() -> Result<()> {
         .collect();
     let g = api.create_guide("soak", &json!(kps)).await?;
     let gid = g["id"].as_i64().unwrap_or(1);
+    let mut set = vec![json!({ "id": gid })];
+    for k in 1..a.guides {
+        let shifted: Vec<Value> = kps
+            .iter()
+            .map(|kp| {
+                let mut kp = kp.clone();
+                kp["position"][1] =
+                    json!(kp["position"][1].as_f64().unwrap_or(0.0) + 0.01 * k as f64);
+                kp
+            })
+            .collect();
+        let v = api
+            .create_guide(&format!("soak {k}"), &json!(shifted))
+            .await?;
+        set.push(json!({ "id": v["id"] }));
+    }
     let mut sessions = Vec::new();
     for _ in 0..a.sessions {
-        sessions.push(
-            api.create_session(&json!({ "clock": "realtime", "guide_id": gid, "mode": "guided" }))
-                .await?,
-        );
+        let s = api
+            .create_session(&json!({ "clock": "realtime", "guide_id": gid, "mode": "guided" }))
+            .await?;
+        if a.guides > 1 {
+            let body = json!({ "guides": set, "blend": "probabilistic" });
+            let r = api.put(&s.path("/guides"), Some(&s.token), &body).await?;
+            if !r.status.is_success() {
+                bail!("attach the set: {} {}", r.status, r.json);
+            }
+        }
+        sessions.push(s);
     }
     // Viewers, spread over the sessions.
     let stop = Arc::new(AtomicBool::new(false));
@@ -319,8 +352,8 @@ async fn main() -> Result<()> {
     }
     let mut lat = latencies.lock().await.clone();
     println!(
-        "server soak: {} realtime sessions, {} WS viewers at 60 Hz ({} frames), {:.1} s; server args {:?}",
-        a.sessions, a.viewers, a.encoding, wall, a.server_args
+        "server soak: {} realtime sessions ({} guide(s) each), {} WS viewers at 60 Hz ({} frames), {:.1} s; server args {:?}",
+        a.sessions, a.guides, a.viewers, a.encoding, wall, a.server_args
     );
     println!(
         "  floor (a thread sleeping to 1 ms deadlines in this run, SCHED_FIFO {}): {floor_missed} of {floor_n} missed ({:.3} %)",
