@@ -136,6 +136,14 @@ pub struct Status {
     pub controls: Vec<(String, [f32; 4])>,
     /// The tick of the state shown.
     pub tick: Option<u64>,
+    /// The guide set (docs/blending.md): ids, weights, the followed index, the edited guide,
+    /// each guide's VM and path end on screen.
+    pub set_ids: Vec<f64>,
+    pub set_weights: Vec<f64>,
+    pub set_followed: Option<usize>,
+    pub edited_guide: Option<i64>,
+    pub set_vm_px: Vec<(f32, f32)>,
+    pub set_end_px: Vec<(f32, f32)>,
     /// A replay's timeline (`replay_*` fields; all null for a live session).
     pub replay: Option<crate::source::replay::Timeline>,
 }
@@ -213,6 +221,15 @@ impl Status {
             ("undo_target", self.undo_target.map(f64::from).into()),
             ("controls", StatusValue::Rects(self.controls.clone())),
             ("tick", self.tick.map(|t| t as f64).into()),
+            ("set_ids", StatusValue::Numbers(self.set_ids.clone())),
+            (
+                "set_weights",
+                StatusValue::Numbers(self.set_weights.clone()),
+            ),
+            ("set_followed", self.set_followed.map(|i| i as f64).into()),
+            ("edited_guide", self.edited_guide.map(|i| i as f64).into()),
+            ("set_vm_px", StatusValue::Points(self.set_vm_px.clone())),
+            ("set_end_px", StatusValue::Points(self.set_end_px.clone())),
         ];
         let r = self.replay.as_ref();
         e.extend([
@@ -348,6 +365,12 @@ mod tests {
                 "undo_target",
                 "controls",
                 "tick",
+                "set_ids",
+                "set_weights",
+                "set_followed",
+                "edited_guide",
+                "set_vm_px",
+                "set_end_px",
                 "replay_recording",
                 "replay_loaded",
                 "replay_error",

@@ -227,6 +227,22 @@ impl AppState {
                 .collect(),
             tick: st.map(|s| s.tick),
             replay: m.replay.clone(),
+            set_ids: m
+                .set
+                .members
+                .iter()
+                .map(|g| g.view.version.id as f64)
+                .collect(),
+            set_weights: m
+                .set
+                .members
+                .iter()
+                .map(|g| g.weights.back().map_or(0.0, |w| w[1]))
+                .collect(),
+            set_followed: st.and_then(|s| s.blend.as_ref()).map(|b| b.followed),
+            edited_guide: m.guide.as_ref().map(|g| g.version.id),
+            set_vm_px: v.set_vm_px.clone(),
+            set_end_px: v.set_end_px.clone(),
         }
     }
 }

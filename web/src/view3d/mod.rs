@@ -53,6 +53,10 @@ pub struct View3d {
     pub rings: Option<Rings>,
     /// Screen positions of the scenario's reference path, points (this frame's).
     pub reference_px: Vec<(f32, f32)>,
+    /// Per guide of the set: its VM and the end of its path on screen, CSS px
+    /// (`(-1, -1)` when not on screen).
+    pub set_vm_px: Vec<(f32, f32)>,
+    pub set_end_px: Vec<(f32, f32)>,
     /// The hand's last position sent during a drag, world, m.
     last_hand_m: Option<Vector3<f64>>,
     /// Key point labels drawn in the last frame (the rest were too close to others).
@@ -84,6 +88,8 @@ impl Default for View3d {
             fitted_for: None,
             rings: None,
             reference_px: Vec::new(),
+            set_vm_px: Vec::new(),
+            set_end_px: Vec::new(),
             last_hand_m: None,
             labels_drawn: 0,
             rect: egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(1.0, 1.0)),
@@ -170,6 +176,26 @@ impl View3d {
                 .filter_map(|r| self.camera.project(&Vector3::from(r.position), &vp))
                 .collect()
         });
+        let blend = model.state.as_ref().and_then(|s| s.blend.as_ref());
+        let on_screen = |p: Option<Vector3<f64>>| {
+            p.and_then(|p| self.camera.project(&p, &vp))
+                .unwrap_or((-1.0, -1.0))
+        };
+        self.set_vm_px = model
+            .set
+            .members
+            .iter()
+            .map(|m| {
+                let s = blend.and_then(|b| b.guides.iter().find(|g| g.id == m.view.version.id));
+                on_screen(s.and_then(|g| crate::model::position_at(&m.view, g.s)))
+            })
+            .collect();
+        self.set_end_px = model
+            .set
+            .members
+            .iter()
+            .map(|m| on_screen(m.view.samples.last().map(|s| s.0)))
+            .collect();
     }
 
     /// The constraint of the tool drag in progress.
