@@ -17,6 +17,7 @@ pub mod config;
 pub mod control;
 pub mod foxglove;
 pub mod guides;
+pub mod library;
 pub mod metrics;
 pub mod net;
 pub mod recorder;

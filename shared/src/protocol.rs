@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 mod blend;
 mod encoding;
 mod export;
+mod library;
 mod plant;
 mod recordings;
 mod robot;
@@ -17,6 +18,10 @@ pub use blend::{
 };
 pub use encoding::{BinaryFrameError, FrameEncoding, decode_binary, encode_binary};
 pub use export::{ExportKeyPoint, GUIDE_EXPORT_FORMAT, GUIDE_EXPORT_FORMAT_VERSION, GuideExport};
+pub use library::{
+    ClusterDecision, ClusterOutcome, DEFAULT_MERGE_THRESHOLD_M, FinishReply, GuideDistance,
+    Library, LibraryRequest,
+};
 pub use plant::{BridgeCommandKind, BridgeEndpoint, BridgeStatus, PlantKind};
 pub use recordings::{
     ActiveRecording, SessionRecordingInfo, SessionRecordingStatus, SessionRecordingStop,
@@ -400,6 +405,10 @@ pub struct FinishRequest {
     /// Start a new guide even if the session has one.
     #[serde(default)]
     pub new_guide: bool,
+    /// Cluster the demonstration into this library (docs/blending.md "Libraries"): it
+    /// refines the library's nearest guide, or becomes a new guide of the library.
+    #[serde(default)]
+    pub library: Option<i64>,
 }
 
 /// Metrics of a guide against a scenario's reference (paper Sec. 8.3).

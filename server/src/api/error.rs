@@ -218,6 +218,18 @@ impl From<GuidesError> for ApiError {
     }
 }
 
+impl From<crate::library::LibraryError> for ApiError {
+    fn from(e: crate::library::LibraryError) -> Self {
+        use crate::library::LibraryError as L;
+        let message = e.to_string();
+        match e {
+            L::NotFound { .. } => ApiError::not_found(message),
+            L::InvalidInput { field, reason } => ApiError::field(field, reason),
+            L::Storage(s) => s.into(),
+        }
+    }
+}
+
 impl From<TeachError> for ApiError {
     fn from(e: TeachError) -> Self {
         let message = e.to_string();
@@ -238,6 +250,7 @@ impl From<TeachError> for ApiError {
             TeachError::InvalidInput { field, reason } => ApiError::field(field, reason),
             TeachError::Access(a) => a.into(),
             TeachError::Guides(g) => g.into(),
+            TeachError::Library(l) => l.into(),
             TeachError::Session(s) => s.into(),
             TeachError::Storage(s) => s.into(),
         }

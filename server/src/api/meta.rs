@@ -45,6 +45,8 @@ use vguide_shared::protocol::{
         super::ws::upgrade,
         super::recordings::start, super::recordings::stop, super::recordings::list,
         super::recordings::download, super::recordings::delete,
+        super::libraries::create_library, super::libraries::list_libraries, super::libraries::get_library,
+        super::libraries::update_library, super::libraries::delete_library,
         robot, robots, robot_named, robot_meshes, scenarios, scenario, healthz, metrics,
     ),
     components(schemas(
@@ -58,6 +60,7 @@ use vguide_shared::protocol::{
         (name = "teaching", description = "Record / finish / cancel (paper Sec. 7.4)"),
         (name = "scenarios", description = "Built-in tasks (paper Sec. 8)"),
         (name = "recordings", description = "Session recordings as MCAP files"),
+        (name = "libraries", description = "Named sets of guides into which demonstrations are clustered"),
         (name = "meta", description = "Robot, health, metrics"),
     )
 )]

@@ -10,6 +10,7 @@ pub mod forward;
 pub mod guide_sets;
 pub mod guides;
 pub mod host;
+pub mod libraries;
 pub mod meta;
 pub mod openapi;
 pub mod rate;
@@ -52,6 +53,8 @@ pub struct AppInner {
     /// Session creations per client address ([`rate`]).
     pub create_rate: rate::RateLimiter,
     pub teaching: Teaching,
+    /// Libraries of guides (docs/blending.md "Libraries").
+    pub libraries: Arc<crate::library::Libraries>,
     /// Session recordings (MCAP files in `--recordings-dir`).
     pub recorders: Arc<crate::recorder::Recorders>,
     /// The server's robots (`--robot`); the first is the default.
@@ -86,6 +89,7 @@ impl AppInner {
             sessions.clone(),
             Compute::new(cores),
         ));
+        let libraries = Arc::new(crate::library::Libraries::new(storage.clone()));
         let scenarios = Scenarios::builtin(&robots.default_robot().model);
         let known_hosts = host::known_names(Some(&instance.url), &config.allowed_origins);
         let cluster = Arc::new(Cluster::new(
@@ -109,7 +113,8 @@ impl AppInner {
             cluster,
             http: forward::client(),
             create_rate: rate::RateLimiter::new(config.session_creates_per_min),
-            teaching: Teaching::new(guides.clone(), storage.clone()),
+            teaching: Teaching::new(guides.clone(), storage.clone(), libraries.clone()),
+            libraries,
             recorders: Arc::new(crate::recorder::Recorders::new(
                 config.recordings_dir(),
                 config.max_recording_s,
@@ -161,6 +166,7 @@ pub fn app(state: AppState) -> Router {
         ));
     let api = Router::new()
         .merge(guides::routes())
+        .merge(libraries::routes())
         .merge(recordings::routes())
         .merge(session_routes)
         .merge(meta::api_routes())

@@ -44,7 +44,8 @@ fn needs(op: &Operation, scheme: &str) -> bool {
 /// under `--sessions-need-api-token`. Optional in the document (`{}` is the second
 /// alternative), since a loopback server may run without one.
 fn api_token_route(path: &str, method: &str) -> bool {
-    (path.starts_with("/api/v1/guides") && method != "get")
+    ((path.starts_with("/api/v1/guides") || path.starts_with("/api/v1/libraries"))
+        && method != "get")
         || (path == "/api/v1/sessions" && method == "post")
 }
 

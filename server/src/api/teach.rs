@@ -4,14 +4,13 @@
 use super::AppState;
 use super::error::{ApiError, ErrorBody};
 use super::extract::{Operator, OptionalJson};
-use super::guides::created;
 use axum::Json;
 use axum::Router;
 use axum::extract::State;
-use axum::http::StatusCode;
-use axum::response::Response;
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
 use axum::routing::post;
-use vguide_shared::protocol::{FinishRequest, GuideVersion, RecordRequest, RecordingState};
+use vguide_shared::protocol::{FinishReply, FinishRequest, RecordRequest, RecordingState};
 
 pub fn routes() -> Router<AppState> {
     Router::new()
@@ -36,17 +35,19 @@ pub async fn record(
 /// Finish the recording: build (phase 1), teach orientations (phase 2) or refine (portion).
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/record/finish", tag = "teaching", params(("id" = String, Path)),
     request_body = Option<FinishRequest>, security(("operator_token" = [])),
-    responses((status = 201, body = GuideVersion), (status = 409, body = ErrorBody),
+    responses((status = 201, body = FinishReply), (status = 409, body = ErrorBody),
               (status = 422, body = ErrorBody)))]
 pub async fn finish(
     State(state): State<AppState>,
     Operator(s): Operator,
     OptionalJson(body): OptionalJson<FinishRequest>,
 ) -> Result<Response, ApiError> {
-    let v = state.teaching.finish(&s, body).await?;
+    let reply = state.teaching.finish(&s, body).await?;
     s.settle().await?;
     state.persistence.changed();
-    Ok(created(&v))
+    let v = &reply.version;
+    let loc = format!("/api/v1/guides/{}/versions/{}", v.id, v.version);
+    Ok((StatusCode::CREATED, [(header::LOCATION, loc)], Json(reply)).into_response())
 }
 
 /// Cancel the recording.

@@ -153,6 +153,31 @@ pub struct InstanceRow {
     pub updated_at_unix_ms: i64,
 }
 
+/// A library of guides as stored (docs/blending.md "Libraries").
+#[derive(Clone, Debug, PartialEq)]
+pub struct LibraryRow {
+    pub id: i64,
+    pub name: String,
+    /// Guide ids in the order they joined (as stored: a deleted guide is still listed).
+    pub guides: Vec<i64>,
+    pub merge_threshold_m: f64,
+    /// RFC 3339.
+    pub created_at: String,
+    pub updated_at: String,
+}
+
+/// What a library write stores (validated by the caller).
+#[derive(Clone, Copy, Debug)]
+pub struct NewLibrary<'a> {
+    pub name: &'a str,
+    pub guides: &'a [i64],
+    pub merge_threshold_m: f64,
+}
+
+/// Columns of `libraries`, as both backends read them.
+pub(crate) const LIBRARY_COLUMNS: &str =
+    "id, name, guide_ids, merge_threshold_m, created_at, updated_at";
+
 /// Columns of `instances`, in the order both backends bind them.
 pub(crate) const INSTANCE_COLUMNS: &str =
     "id, url, sessions, lease_until_unix_ms, updated_at_unix_ms";
@@ -282,6 +307,16 @@ pub trait Storage: Send + Sync {
         None
     }
     /// Flushes and closes (SQLite checkpoints its WAL).
+    /// Stores a new library.
+    fn create_library<'a>(&'a self, l: NewLibrary<'a>) -> Fut<'a, LibraryRow>;
+    fn library(&self, id: i64) -> Fut<'_, Option<LibraryRow>>;
+    /// Every library, by id.
+    fn list_libraries(&self) -> Fut<'_, Vec<LibraryRow>>;
+    /// Replaces a library's name, guides and threshold (last writer wins); `None` if there
+    /// is no such library.
+    fn update_library<'a>(&'a self, id: i64, l: NewLibrary<'a>) -> Fut<'a, Option<LibraryRow>>;
+    /// Whether there was such a library.
+    fn delete_library(&self, id: i64) -> Fut<'_, bool>;
     fn close(&self) -> Fut<'_, ()>;
 }
 

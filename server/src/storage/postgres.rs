@@ -7,10 +7,12 @@
 //! on disk). Lost connections, a refused connection, a database shutting down and a pool
 //! that has no connection within [`ACQUIRE_TIMEOUT`] are [`StorageError::Unavailable`].
 
+mod library;
+
 use super::{
-    Fut, INSTANCE_COLUMNS, INSTANCE_UPDATE, InstanceRow, NewVersion, RecordingRow, SessionRow,
-    Storage, StorageError, VersionEvent, clock, clock_name, json, kind_name, mode, param, parse,
-    rfc3339, to_version, truncate_to_ms, version_number,
+    Fut, INSTANCE_COLUMNS, INSTANCE_UPDATE, InstanceRow, LibraryRow, NewLibrary, NewVersion,
+    RecordingRow, SessionRow, Storage, StorageError, VersionEvent, clock, clock_name, json,
+    kind_name, mode, param, parse, rfc3339, to_version, truncate_to_ms, version_number,
 };
 use sqlx::postgres::{PgConnectOptions, PgPool, PgPoolOptions, PgRow};
 use sqlx::{PgConnection, Row};
@@ -518,6 +520,26 @@ impl Storage for PostgresStorage {
         let (tx, rx) = tokio::sync::mpsc::channel(1024);
         tokio::spawn(super::notify::listen(self.pool.clone(), tx));
         Some(rx)
+    }
+
+    fn create_library<'a>(&'a self, l: NewLibrary<'a>) -> Fut<'a, LibraryRow> {
+        call(self.insert_library(l))
+    }
+
+    fn library(&self, id: i64) -> Fut<'_, Option<LibraryRow>> {
+        call(self.select_library(id))
+    }
+
+    fn list_libraries(&self) -> Fut<'_, Vec<LibraryRow>> {
+        call(self.select_libraries())
+    }
+
+    fn update_library<'a>(&'a self, id: i64, l: NewLibrary<'a>) -> Fut<'a, Option<LibraryRow>> {
+        call(self.replace_library(id, l))
+    }
+
+    fn delete_library(&self, id: i64) -> Fut<'_, bool> {
+        call(self.remove_library(id))
     }
 
     fn close(&self) -> Fut<'_, ()> {

@@ -3,10 +3,12 @@
 //! take the write lock up front (`BEGIN IMMEDIATE`), so concurrent writers queue on the busy
 //! timeout instead of failing a read-then-write upgrade with "database is locked".
 
+mod library;
+
 use super::{
-    Fut, INSTANCE_COLUMNS, INSTANCE_UPDATE, InstanceRow, NewVersion, RecordingRow, SessionRow,
-    Storage, StorageError, clock, clock_name, json, kind_name, mode, now_rfc3339, param, parse,
-    to_version, version_number,
+    Fut, INSTANCE_COLUMNS, INSTANCE_UPDATE, InstanceRow, LibraryRow, NewLibrary, NewVersion,
+    RecordingRow, SessionRow, Storage, StorageError, clock, clock_name, json, kind_name, mode,
+    now_rfc3339, param, parse, to_version, version_number,
 };
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{Row, SqlitePool};
@@ -460,6 +462,26 @@ impl Storage for SqliteStorage {
                 .await?;
             Ok(())
         })
+    }
+
+    fn create_library<'a>(&'a self, l: NewLibrary<'a>) -> Fut<'a, LibraryRow> {
+        Box::pin(self.insert_library(l))
+    }
+
+    fn library(&self, id: i64) -> Fut<'_, Option<LibraryRow>> {
+        Box::pin(self.select_library(id))
+    }
+
+    fn list_libraries(&self) -> Fut<'_, Vec<LibraryRow>> {
+        Box::pin(self.select_libraries())
+    }
+
+    fn update_library<'a>(&'a self, id: i64, l: NewLibrary<'a>) -> Fut<'a, Option<LibraryRow>> {
+        Box::pin(self.replace_library(id, l))
+    }
+
+    fn delete_library(&self, id: i64) -> Fut<'_, bool> {
+        Box::pin(self.remove_library(id))
     }
 
     fn close(&self) -> Fut<'_, ()> {

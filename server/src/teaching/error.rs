@@ -52,6 +52,9 @@ pub enum TeachError {
     Access(#[from] crate::auth::AuthError),
     #[error(transparent)]
     Guides(#[from] GuidesError),
+    /// The library of a `finish {library}` (docs/blending.md "Libraries").
+    #[error(transparent)]
+    Library(#[from] crate::library::LibraryError),
     /// The session refused a command.
     #[error(transparent)]
     Session(#[from] SessionError),

@@ -23,13 +23,15 @@ use std::sync::Arc;
 use vguide_shared::GuideSpec;
 use vguide_shared::guide::{DEFAULT_LEVER_ARM_M, coupled_distance};
 use vguide_shared::protocol::{
-    FinishRequest, GuideSource, GuideVersion, Mode, RecordRequest, RecordingKind, RecordingState,
+    ClusterDecision, ClusterOutcome, FinishReply, FinishRequest, GuideDistance, GuideSource, Mode,
+    RecordRequest, RecordingKind, RecordingState,
 };
 
 /// The teaching domain service.
 pub struct Teaching {
     guides: Arc<Guides>,
     storage: Arc<dyn Storage>,
+    libraries: Arc<crate::library::Libraries>,
 }
 
 /// What a record in `mode` records, when the request does not say.
@@ -60,8 +62,16 @@ fn sample_period(kind: RecordingKind, p: Option<f64>) -> Result<Option<f64>, Tea
 }
 
 impl Teaching {
-    pub fn new(guides: Arc<Guides>, storage: Arc<dyn Storage>) -> Self {
-        Self { guides, storage }
+    pub fn new(
+        guides: Arc<Guides>,
+        storage: Arc<dyn Storage>,
+        libraries: Arc<crate::library::Libraries>,
+    ) -> Self {
+        Self {
+            guides,
+            storage,
+            libraries,
+        }
     }
 
     /// Attaches a guide version (`None` detaches; `follow`: follow its new versions);
@@ -219,11 +229,7 @@ impl Teaching {
 
     /// Finish: build or refine the guide, store the version with its programming time,
     /// hot-swap it into this session, store the recording.
-    pub async fn finish(
-        &self,
-        s: &Session,
-        req: FinishRequest,
-    ) -> Result<GuideVersion, TeachError> {
+    pub async fn finish(&self, s: &Session, req: FinishRequest) -> Result<FinishReply, TeachError> {
         // Over REST and WebSocket alike: a session created without the API token may not
         // write guides (issue 12 finding 3).
         if !s.guide_writer {
@@ -242,9 +248,17 @@ impl Teaching {
             programming_time_s: rec.started_at_s.map(|t0| time_s - t0),
             skip_session: Some(&s.id),
         };
-        let made = match rec.kind {
-            RecordingKind::KeyPoints => self.finish_key_points(&teach, &rec, &req, ctx).await?,
-            RecordingKind::Orientation => {
+        let mut cluster = None;
+        let made = match (req.library, rec.kind) {
+            (Some(library), _) => {
+                let (made, outcome) = self.cluster(library, &rec, lever, &req, ctx).await?;
+                cluster = Some(outcome);
+                made
+            }
+            (None, RecordingKind::KeyPoints) => {
+                self.finish_key_points(&teach, &rec, &req, ctx).await?
+            }
+            (None, RecordingKind::Orientation) => {
                 let base = teach.guide.clone().ok_or(TeachError::NoGuide)?;
                 let taught = rec
                     .s
@@ -258,7 +272,7 @@ impl Teaching {
                 };
                 self.guides.edit_from(&base, edit, ctx).await?
             }
-            RecordingKind::Portion => {
+            (None, RecordingKind::Portion) => {
                 let base = teach.guide.clone().ok_or(TeachError::NoGuide)?;
                 let edit = Edit::Refine {
                     portion: rec.key_points(lever),
@@ -284,7 +298,120 @@ impl Teaching {
         s.publish_recording(&teach);
         drop(teach);
         self.store(s, rec, time_s, Some(made.key())).await?;
-        Ok((*made.version).clone())
+        Ok(FinishReply {
+            version: (*made.version).clone(),
+            cluster,
+        })
+    }
+
+    /// docs/blending.md "Libraries": the demonstration against every guide of the library
+    /// (mean L-weighted distance after projection). Under the library's threshold the nearest
+    /// guide gets a version refined by the demonstration (Sec. 7.2); over it (or in an empty
+    /// library) the demonstration becomes a new guide of the library.
+    async fn cluster(
+        &self,
+        library: i64,
+        rec: &Recording,
+        lever: f64,
+        req: &FinishRequest,
+        ctx: EditContext<'_>,
+    ) -> Result<(BuiltGuide, ClusterOutcome), TeachError> {
+        // A library the body names that does not exist is the body's fault: 422 `library`.
+        let lib = self.libraries.get(library).await.map_err(|e| match e {
+            crate::library::LibraryError::NotFound { id } => {
+                crate::library::LibraryError::InvalidInput {
+                    field: "library".into(),
+                    reason: format!("library {id} not found"),
+                }
+            }
+            other => other,
+        })?;
+        let key_points = rec.key_points(lever);
+        if key_points.len() < 2 {
+            return Err(TeachError::TooFewKeyPoints {
+                got: key_points.len(),
+                need: 2,
+            });
+        }
+        let mut scored = Vec::with_capacity(lib.guides.len());
+        for &id in &lib.guides {
+            let g = self.guides.load(id, None).await?;
+            let (demo, active) = (rec.points.clone(), g.active.clone());
+            let d = self
+                .guides
+                .compute()
+                .run(move || crate::library::demonstration_distance_m(&demo, &active.spline))
+                .await
+                .map_err(|e| crate::guides::GuidesError::Compute(e.0))?;
+            scored.push((d, g));
+        }
+        scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let distances = scored
+            .iter()
+            .map(|(d, g)| GuideDistance {
+                id: g.version.id,
+                version: g.version.version,
+                distance_m: *d,
+            })
+            .collect();
+        let t = lib.merge_threshold_m;
+        let mm = |m: f64| m * 1e3;
+        let (made, decision, reason) = match scored.first() {
+            Some((d, nearest)) if *d <= t => {
+                let edit = Edit::Refine {
+                    portion: key_points,
+                    alpha_1: req.alpha,
+                    alpha_2: req.alpha,
+                };
+                let made = self.guides.edit_from(nearest, edit, ctx).await?;
+                let why = format!(
+                    "guide {} is {:.1} mm from the demonstration, within the {:.1} mm threshold: refined",
+                    nearest.version.id,
+                    mm(*d),
+                    mm(t)
+                );
+                (made, ClusterDecision::Merged, why)
+            }
+            nearest => {
+                let why = match nearest {
+                    Some((d, g)) => format!(
+                        "the nearest guide, {}, is {:.1} mm from the demonstration, over the {:.1} mm threshold: a new guide",
+                        g.version.id,
+                        mm(*d),
+                        mm(t)
+                    ),
+                    None => "the library has no guides: a new guide".to_string(),
+                };
+                let name = req
+                    .name
+                    .as_deref()
+                    .map(str::trim)
+                    .filter(|n| !n.is_empty())
+                    .map(str::to_string)
+                    .unwrap_or_else(|| format!("{} {}", lib.name, lib.guides.len() + 1));
+                let spec = GuideSpec {
+                    key_points,
+                    lever_arm_m: req.lever_arm_m.unwrap_or(DEFAULT_LEVER_ARM_M),
+                    parameterization: req.parameterization.unwrap_or_default(),
+                };
+                let made = self
+                    .guides
+                    .create(&name, spec, GuideSource::Recording, ctx.programming_time_s)
+                    .await?;
+                self.libraries.add_guide(library, made.version.id).await?;
+                (made, ClusterDecision::NewGuide, why)
+            }
+        };
+        Ok((
+            made,
+            ClusterOutcome {
+                library,
+                decision,
+                merge_threshold_m: t,
+                distances,
+                reason,
+            },
+        ))
     }
 
     /// Phase 1: a new guide, or a new version of the session's guide.
