@@ -395,7 +395,18 @@ async fn a_mujoco_arm_over_the_bridge_is_taught_and_edited_in_the_browser() -> a
         Duration::from_secs(90),
     )
     .await?;
-    let st = s.state().await?;
+    // The plant's first states can come well after the page (the Python plant imports MuJoCo
+    // on the same two cores as the debug server and SwiftShader): wait for the link.
+    let t0 = std::time::Instant::now();
+    let st = loop {
+        let st = s.state().await?;
+        if st["bridge"]["accepted"].as_u64().unwrap_or(0) > 100
+            || t0.elapsed() > Duration::from_secs(60)
+        {
+            break st;
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    };
     assert_eq!(st["plant"], "external");
     assert!(
         st["bridge"]["accepted"].as_u64().unwrap_or(0) > 100,

@@ -12,8 +12,11 @@ use vguide_shared::protocol::{BlendMode, BlendParams, Gains, GuideRef, MAX_GUIDE
 pub const HANDOVER_S: f64 = 0.25;
 
 /// docs/blending.md "Virtual mechanisms of the others": a guide whose weight is below this
-/// tracks the tool's closest point by projection instead of Eq. (9).
-pub const PROJECT_BELOW_WEIGHT: f64 = 0.05;
+/// tracks the tool's closest point by projection instead of Eq. (9). Small enough that the
+/// change of VM dynamics at the switch moves the blended force by well under a newton: the
+/// projection's metric (L-weighted) and Eq. (9)'s (K-weighted) put the VM of a guide the
+/// tool is turned away from at different s, and its ṡ differs by up to ~1 m/s.
+pub const PROJECT_BELOW_WEIGHT: f64 = 1e-3;
 
 /// One guide of a set as the outside sees it.
 #[derive(Clone, Copy, Debug, PartialEq)]
