@@ -1,16 +1,22 @@
-//! The virtual-mechanism guide controller (paper Sec. 3 and 7.1, docs/architecture.md §4) and the simulated
-//! operator. Pure computation on fixed-size nalgebra types: no allocation, no I/O.
+//! The virtual-mechanism guide controller (paper Sec. 3 and 7.1, docs/architecture.md §4), with
+//! the guide sets in [`blend`], the simulated operator in `operator.rs` and the joint torques in
+//! `joint.rs`. Pure computation on fixed-size nalgebra types: no allocation, no I/O.
 
-use crate::robot::urdf::{NULL_SPACE_DAMPING_N_M_S_PER_RAD, NULL_SPACE_STIFFNESS_N_M_PER_RAD};
-use crate::robot::{JointArray, JointVector, Kinematics, MAX_DOF, RobotModel};
-use nalgebra::{Isometry3, Matrix6, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Isometry3, Vector3, Vector6};
 use std::sync::Arc;
 use vguide_shared::XSpline;
-use vguide_shared::protocol::{Gains, GuideRef, HandPose, Mode};
+use vguide_shared::protocol::{Gains, GuideRef, Mode};
 use vguide_shared::quat::{self, Quat};
 
 pub mod blend;
+mod joint;
+mod operator;
 pub use blend::{BlendOutput, GuideSet, GuideStatus};
+pub use joint::{
+    FRICTION_COMPENSATION_MOVING_RAD_PER_S, FRICTION_COMPENSATION_TORQUE_BAND, JointState,
+    joint_torques, null_space_torque,
+};
+pub use operator::{HandModel, OperatorAction};
 
 /// Time over which the guide force ramps in when a guided mode is entered (s): switching from
 /// `free` to a guided mode while off the guide would otherwise be a force step of K·d.
@@ -479,197 +485,4 @@ impl GuideController {
             dissipation_w,
         })
     }
-}
-
-/// Parameters of the simulated operator's arm (docs/architecture.md §4).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct HandModel {
-    /// K_h, N/m.
-    pub stiffness_n_per_m: f64,
-    /// B_h, N·s/m.
-    pub damping_n_s_per_m: f64,
-    /// Rotational stiffness, N·m/rad (used when the hand pose has an orientation).
-    pub rot_stiffness_n_m_per_rad: f64,
-    /// Rotational damping, N·m·s/rad.
-    pub rot_damping_n_m_s_per_rad: f64,
-    /// |F_h| saturation, N (a human arm).
-    pub max_force_n: f64,
-    /// |τ_h| saturation, N·m.
-    pub max_torque_n_m: f64,
-}
-
-impl Default for HandModel {
-    fn default() -> Self {
-        Self {
-            stiffness_n_per_m: 300.0,
-            damping_n_s_per_m: 40.0,
-            rot_stiffness_n_m_per_rad: 10.0,
-            rot_damping_n_m_s_per_rad: 4.0,
-            max_force_n: 60.0,
-            max_torque_n_m: 6.0,
-        }
-    }
-}
-
-/// What the operator is doing.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub enum OperatorAction {
-    /// Hands off.
-    #[default]
-    Released,
-    /// A direct wrench at the TCP `[f; τ]`, world.
-    Wrench(Vector6<f64>),
-    /// A hand holding the tool at this pose (orientation optional).
-    Hand(HandPose),
-}
-
-impl OperatorAction {
-    /// Validates a wire input (`{}` is release; wrench and hand_pose are exclusive).
-    pub fn from_input(input: &vguide_shared::protocol::OperatorInput) -> Result<Self, String> {
-        match (input.wrench, input.hand_pose) {
-            (Some(_), Some(_)) => Err("give either `wrench` or `hand_pose`, not both".into()),
-            (Some(w), None) => Ok(Self::Wrench(Vector6::from(w))),
-            (None, Some(h)) => Ok(Self::Hand(h)),
-            (None, None) => Ok(Self::Released),
-        }
-    }
-
-    /// True when every number is finite (and a hand quaternion is non-zero).
-    pub fn is_finite(&self) -> bool {
-        match self {
-            Self::Released => true,
-            Self::Wrench(w) => w.iter().all(|v| v.is_finite()),
-            Self::Hand(h) => {
-                h.position.iter().all(|v| v.is_finite())
-                    && h.orientation.is_none_or(|q| {
-                        q.iter().all(|v| v.is_finite())
-                            && q.iter().map(|v| v * v).sum::<f64>() > 1e-12
-                    })
-            }
-        }
-    }
-
-    /// F_h = K_h(X_h − X) − B_h·Ẋ at the TCP, saturated like a human arm.
-    pub fn wrench(
-        &self,
-        model: &HandModel,
-        tool: &Isometry3<f64>,
-        twist: &Vector6<f64>,
-    ) -> Vector6<f64> {
-        match self {
-            Self::Released => Vector6::zeros(),
-            Self::Wrench(w) => *w,
-            Self::Hand(h) => {
-                let p = tool.translation.vector;
-                let v = twist.fixed_rows::<3>(0);
-                let mut f = (Vector3::from(h.position) - p) * model.stiffness_n_per_m
-                    - v * model.damping_n_s_per_m;
-                let mut t = Vector3::zeros();
-                if let Some(o) = h.orientation {
-                    let qh = UnitQuaternion::from_quaternion(quat::from_wxyz(o));
-                    let err = quat::rotation_vector(&quat::mul(
-                        qh.quaternion(),
-                        &quat::conj(tool.rotation.quaternion()),
-                    ));
-                    t = err * model.rot_stiffness_n_m_per_rad
-                        - twist.fixed_rows::<3>(3) * model.rot_damping_n_m_s_per_rad;
-                }
-                if f.norm() > model.max_force_n {
-                    f *= model.max_force_n / f.norm();
-                }
-                if t.norm() > model.max_torque_n_m {
-                    t *= model.max_torque_n_m / t.norm();
-                }
-                Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z)
-            }
-        }
-    }
-}
-
-/// Joint speed above which friction compensation follows the joint's motion, rad/s.
-pub const FRICTION_COMPENSATION_MOVING_RAD_PER_S: f64 = 0.001;
-/// Below that speed it follows the applied torque, saturating at this fraction of τ_c.
-pub const FRICTION_COMPENSATION_TORQUE_BAND: f64 = 0.02;
-
-/// The joint state [`joint_torques`] works on: angles and speeds, and the rest posture the
-/// null space of a 7-joint arm is pulled towards (entries past the dof: 0).
-#[derive(Clone, Copy, Debug)]
-pub struct JointState<'a> {
-    pub q: &'a JointArray,
-    pub dq: &'a JointArray,
-    pub q_rest: &'a JointArray,
-}
-
-/// Eq. (5) plus gravity compensation, friction compensation, the null-space posture of a
-/// redundant arm and the joint-space safety layer:
-/// τ = Jᵀ·F + g(q) + τ_null + τ_c,i·σ_i + b_i·q̇_i − D·(|q̇_i| − 0.9·q̇_max,i)·sign(q̇_i) above
-/// 90 % of the speed limit, each τ_i clamped to the URDF effort limit.
-/// `hand` is the operator's wrench while they hold the tool (docs/architecture.md §4 "Joint
-/// friction"); then σ_i = sign(q̇_i) for a moving joint (|q̇_i| ≥ ω_f), else
-/// sat(τ_ext,i / (0.1·τ_c,i)), τ_ext = Jᵀ(F + F_hand) the torque guide and operator apply: the
-/// held arm is led as if frictionless, from rest too. Released (`None`), σ = 0 and b is not
-/// compensated either, so friction stops the arm.
-pub fn joint_torques(
-    model: &RobotModel,
-    kin: &Kinematics,
-    joints: &JointState<'_>,
-    wrench: &Vector6<f64>,
-    gains: &Gains,
-    hand: Option<&Vector6<f64>>,
-) -> JointArray {
-    let dq = joints.dq;
-    let jt = kin.jacobian.transpose();
-    let tau = jt * wrench + kin.gravity_torque + null_space_torque(model, kin, joints);
-    let external = hand.map(|h| jt * (wrench + h));
-    let mut out = [0.0; MAX_DOF];
-    for (i, joint) in model.joints.iter().enumerate() {
-        let soft = 0.9 * joint.velocity_rad_per_s;
-        let mut t = tau[i];
-        if let Some(ext) = &external {
-            let sigma = if dq[i].abs() >= FRICTION_COMPENSATION_MOVING_RAD_PER_S {
-                dq[i].signum()
-            } else if joint.friction_n_m > 0.0 {
-                (ext[i] / (FRICTION_COMPENSATION_TORQUE_BAND * joint.friction_n_m)).clamp(-1.0, 1.0)
-            } else {
-                0.0
-            };
-            t += joint.friction_n_m * sigma + joint.damping_n_m_s_per_rad * dq[i];
-        }
-        if dq[i].abs() > soft {
-            t -= gains.joint_speed_damping_n_m_s_per_rad * (dq[i].abs() - soft) * dq[i].signum();
-        }
-        out[i] = t.clamp(-joint.effort_n_m, joint.effort_n_m);
-    }
-    out
-}
-
-/// Regularisation of J·Jᵀ in the null-space projector (m² and rad² mixed, as Franka's
-/// example; well below any non-singular arm's smallest singular value squared).
-const NULL_SPACE_DAMPING_SQ: f64 = 1e-6;
-
-/// docs/robots.md "Redundant arms": τ_null = (I − Jᵀ·J⁺ᵀ)·(K_ns·(q_rest − q) − D_ns·q̇), with
-/// J⁺ = Jᵀ·(J·Jᵀ + λ²·I)⁻¹ (Franka's `cartesian_impedance_control` example). It puts no
-/// static wrench at the tool (J⁺ᵀ·τ_null = 0), so the guide feels the same; it only keeps
-/// the elbow of a 7-joint arm from drifting. Zero for a 6-joint arm (no null space).
-pub fn null_space_torque(
-    model: &RobotModel,
-    kin: &Kinematics,
-    joints: &JointState<'_>,
-) -> JointVector {
-    let n = model.dof();
-    if n <= 6 {
-        return JointVector::zeros();
-    }
-    let j = &kin.jacobian;
-    let jjt = j * j.transpose() + Matrix6::identity() * NULL_SPACE_DAMPING_SQ;
-    let Some(chol) = jjt.cholesky() else {
-        return JointVector::zeros();
-    };
-    let mut tau0 = JointVector::zeros();
-    for i in 0..n {
-        tau0[i] = NULL_SPACE_STIFFNESS_N_M_PER_RAD * (joints.q_rest[i] - joints.q[i])
-            - NULL_SPACE_DAMPING_N_M_S_PER_RAD * joints.dq[i];
-    }
-    // (I − Jᵀ(JJᵀ)⁻¹J)·τ0, without forming the 7×7 projector.
-    tau0 - j.transpose() * chol.solve(&(j * tau0))
 }
