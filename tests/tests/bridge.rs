@@ -116,7 +116,16 @@ async fn a_lockstep_session_ticks_once_per_state_and_commands_gravity() -> anyho
     let (worst, last_tick) = handle.await??;
     eprintln!("BRIDGE lockstep: τ vs Pinocchio's g(q) worst {worst:.2e} N·m over 20 states");
     assert!(worst < 1e-6, "τ differs from g(q) by {worst} N·m");
-    let st = s.state().await?;
+    // The server counts a command once `send_to` returned, which can be after the client
+    // has read it: wait for the count to catch up (it must reach 21, not pass it).
+    let t0 = Instant::now();
+    let st = loop {
+        let st = s.state().await?;
+        if st["bridge"]["commands"].as_u64() >= Some(21) || t0.elapsed() > Duration::from_secs(2) {
+            break st;
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    };
     assert_eq!(st["tick"].as_u64(), Some(tick0 + 21), "one tick per state");
     assert_eq!(last_tick, tick0 + 21);
     assert_eq!(
