@@ -212,6 +212,21 @@ async fn bad_sets_are_refused_naming_the_field() -> anyhow::Result<()> {
     let ida = a["id"].as_i64().unwrap();
     let s = api.create_session(&json!({ "clock": "manual" })).await?;
     let nine: Vec<Value> = (0..9).map(|i| json!({ "id": ida + i })).collect();
+    let b = api.create_guide("b", &key_points(0.52)).await?;
+    let idb = b["id"].as_i64().unwrap();
+    let library = |guides: Vec<i64>| {
+        let api = api.clone();
+        async move {
+            let body = json!({ "name": "lib", "guides": guides });
+            let r = api.post("/api/v1/libraries", None, &body).await?;
+            anyhow::Ok(r.json["id"].as_i64().unwrap())
+        }
+    };
+    let (empty, one, two) = (
+        library(vec![]).await?,
+        library(vec![ida]).await?,
+        library(vec![ida, idb]).await?,
+    );
     let cases = [
         (json!({ "guides": [] }), "guides"),
         (json!({ "guides": nine }), "guides"),
@@ -243,6 +258,17 @@ async fn bad_sets_are_refused_naming_the_field() -> anyhow::Result<()> {
             json!({ "guides": [{ "id": ida, "version": 7 }] }),
             "guides[0].id",
         ),
+        (json!({}), "guides"),
+        (json!({ "library": 987654 }), "library"),
+        (
+            json!({ "library": empty, "blend": "probabilistic" }),
+            "library",
+        ),
+        (
+            json!({ "library": one, "blend": "probabilistic", "guides": [{ "id": ida }] }),
+            "library",
+        ),
+        (json!({ "library": two }), "blend"),
     ];
     for (body, field) in cases {
         let r = api.put(&s.path("/guides"), Some(&s.token), &body).await?;

@@ -192,6 +192,33 @@ async fn demonstrations_cluster_into_a_library(backend: Backend) -> anyhow::Resu
         c.reason
     );
 
+    // The session follows the whole library; a demonstration far from both guides becomes a
+    // third guide of the library and joins the session's set.
+    let r = api
+        .put(
+            &s.path("/guides"),
+            Some(&s.token),
+            &json!({ "library": lib, "blend": "probabilistic" }),
+        )
+        .await?;
+    assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+    let ids = |st: &Value| -> Vec<i64> {
+        st["blend"]["guides"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|g| g["id"].as_i64().unwrap())
+            .collect()
+    };
+    assert_eq!(ids(&r.json), [ida, idc]);
+    demonstrate(&s, 0.65, 3).await?;
+    let reply: FinishReply =
+        serde_json::from_value(s.finish(Some(&json!({ "library": lib }))).await?)?;
+    let c = reply.cluster.expect("a clustering outcome");
+    assert_eq!(c.decision, ClusterDecision::NewGuide, "{}", c.reason);
+    let idd = reply.version.id;
+    assert_eq!(ids(&s.state().await?), [ida, idc, idd]);
+
     // A library that does not exist is the body's fault; the recording stays.
     demonstrate(&s, 0.45, 2).await?;
     let r = api

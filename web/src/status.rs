@@ -144,6 +144,13 @@ pub struct Status {
     pub edited_guide: Option<i64>,
     pub set_vm_px: Vec<(f32, f32)>,
     pub set_end_px: Vec<(f32, f32)>,
+    /// The library the set came from, and the last demonstration clustered into it: the
+    /// decision (`merged` / `new_guide`), the guide and version it made, the reason.
+    pub library: Option<i64>,
+    pub cluster_decision: Option<&'static str>,
+    pub cluster_guide: Option<i64>,
+    pub cluster_version: Option<u32>,
+    pub cluster_reason: Option<String>,
     /// A replay's timeline (`replay_*` fields; all null for a live session).
     pub replay: Option<crate::source::replay::Timeline>,
 }
@@ -230,6 +237,14 @@ impl Status {
             ("edited_guide", self.edited_guide.map(|i| i as f64).into()),
             ("set_vm_px", StatusValue::Points(self.set_vm_px.clone())),
             ("set_end_px", StatusValue::Points(self.set_end_px.clone())),
+            ("library", self.library.map(|i| i as f64).into()),
+            ("cluster_decision", self.cluster_decision.into()),
+            ("cluster_guide", self.cluster_guide.map(|i| i as f64).into()),
+            (
+                "cluster_version",
+                self.cluster_version.map(f64::from).into(),
+            ),
+            ("cluster_reason", self.cluster_reason.clone().into()),
         ];
         let r = self.replay.as_ref();
         e.extend([
@@ -371,6 +386,11 @@ mod tests {
                 "edited_guide",
                 "set_vm_px",
                 "set_end_px",
+                "library",
+                "cluster_decision",
+                "cluster_guide",
+                "cluster_version",
+                "cluster_reason",
                 "replay_recording",
                 "replay_loaded",
                 "replay_error",

@@ -10,7 +10,7 @@ use super::AppState;
 use super::error::ApiError;
 use super::extract::{ApiPath, ApiQuery};
 use crate::rt::Command;
-use crate::session::{Access, Session, operator_action};
+use crate::session::{Access, GuideSetState, Session, operator_action};
 use axum::extract::State;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
@@ -220,17 +220,7 @@ async fn run(
     let mut events = s.events.subscribe();
     let (guide, set) = {
         let teach = s.teach.lock().await;
-        let set = teach
-            .set
-            .as_ref()
-            .map(|set| ServerMessage::GuideSetChanged {
-                guides: set
-                    .members
-                    .iter()
-                    .map(|m| (*m.guide.version).clone())
-                    .collect(),
-                params: set.params,
-            });
+        let set = teach.set.as_ref().map(GuideSetState::message);
         (teach.guide.as_ref().map(|g| (*g.version).clone()), set)
     };
     let hello = ServerMessage::Hello {

@@ -3,7 +3,7 @@
 
 use super::{BuiltGuide, Session, SessionError, Teach};
 use crate::rt::Command;
-use vguide_shared::protocol::{BlendParams, GuideRef, MAX_GUIDES, ServerMessage};
+use vguide_shared::protocol::{BlendParams, ClusterOutcome, GuideRef, MAX_GUIDES, ServerMessage};
 
 /// One guide of a session's set.
 #[derive(Clone, Debug)]
@@ -19,9 +19,25 @@ pub struct GuideSetState {
     /// 1 to [`MAX_GUIDES`], in the order of the request.
     pub members: Vec<SetMember>,
     pub params: BlendParams,
+    /// The library the set was attached from: a demonstration the viewer finishes is
+    /// clustered into it.
+    pub library: Option<i64>,
 }
 
 impl GuideSetState {
+    /// The `guide_set_changed` message that shows this set.
+    pub fn message(&self) -> ServerMessage {
+        ServerMessage::GuideSetChanged {
+            guides: self
+                .members
+                .iter()
+                .map(|m| (*m.guide.version).clone())
+                .collect(),
+            params: self.params,
+            library: self.library,
+        }
+    }
+
     /// The member that is guide `id`.
     pub fn member(&self, id: i64) -> Option<&SetMember> {
         self.members.iter().find(|m| m.guide.version.id == id)
@@ -63,14 +79,7 @@ impl Session {
             v.guide = set.members.first().map(|m| m.guide.active.guide);
             v.set = set.members.iter().map(|m| m.guide.active.guide).collect();
         }
-        let _ = self.events.send(ServerMessage::GuideSetChanged {
-            guides: set
-                .members
-                .iter()
-                .map(|m| (*m.guide.version).clone())
-                .collect(),
-            params: set.params,
-        });
+        let _ = self.events.send(set.message());
     }
 
     /// Puts `v` into the set: a new version of a member replaces it (with `followers_only`,
@@ -116,6 +125,14 @@ impl Session {
         }
         teach.set = Some(set);
         Ok(true)
+    }
+
+    /// Tells the session's clients how a demonstration finished into a library was clustered.
+    pub fn publish_clustered(&self, guide: GuideRef, cluster: ClusterOutcome) {
+        // No client connected is not an error.
+        let _ = self
+            .events
+            .send(ServerMessage::Clustered { guide, cluster });
     }
 
     /// Whether guide `id` is the session's guide or one of its set.

@@ -298,6 +298,9 @@ impl Teaching {
         s.publish_recording(&teach);
         drop(teach);
         self.store(s, rec, time_s, Some(made.key())).await?;
+        if let Some(c) = &cluster {
+            s.publish_clustered(made.version.guide_ref(), c.clone());
+        }
         Ok(FinishReply {
             version: (*made.version).clone(),
             cluster,

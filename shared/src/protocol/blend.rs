@@ -57,8 +57,14 @@ pub struct GuideSelector {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct SetGuidesRequest {
-    /// 1 to 8 distinct guides (`single`: exactly one).
+    /// 1 to 8 distinct guides (`single`: exactly one); or none, with `library`.
+    #[serde(default)]
     pub guides: Vec<GuideSelector>,
+    /// Follow every guide of this library instead (1 to 8 guides, each following its new
+    /// versions); a demonstration the viewer finishes is then clustered into the library,
+    /// and a new guide it makes joins the set (docs/blending.md "Libraries").
+    #[serde(default)]
+    pub library: Option<i64>,
     #[serde(default)]
     pub blend: BlendMode,
     /// σ of `probabilistic`, m (> 0).

@@ -10,6 +10,7 @@ use crate::timing::FrameTiming;
 use crate::view3d::View3d;
 use crate::view3d::rotate_handle::AXIS_NAMES;
 use vguide_shared::KeyPoint;
+use vguide_shared::protocol::ClusterDecision;
 
 /// While disconnected, the session is looked up this often, s.
 pub const SESSION_CHECK_S: f64 = 2.0;
@@ -243,6 +244,14 @@ impl AppState {
             edited_guide: m.guide.as_ref().map(|g| g.version.id),
             set_vm_px: v.set_vm_px.clone(),
             set_end_px: v.set_end_px.clone(),
+            library: m.set.library,
+            cluster_decision: m.set.last_cluster.as_ref().map(|(_, c)| match c.decision {
+                ClusterDecision::Merged => "merged",
+                ClusterDecision::NewGuide => "new_guide",
+            }),
+            cluster_guide: m.set.last_cluster.as_ref().map(|(g, _)| g.id),
+            cluster_version: m.set.last_cluster.as_ref().map(|(g, _)| g.version),
+            cluster_reason: m.set.last_cluster.as_ref().map(|(_, c)| c.reason.clone()),
         }
     }
 }

@@ -4,7 +4,7 @@
 use super::{GuideView, PLOT_WINDOW_S};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
-use vguide_shared::protocol::{BlendParams, GuideVersion, SessionState};
+use vguide_shared::protocol::{BlendParams, ClusterOutcome, GuideRef, GuideVersion, SessionState};
 
 /// Colours of the set's members, in their order (RGB, 0‥1).
 pub const MEMBER_COLORS: [[f32; 3]; 8] = [
@@ -30,6 +30,11 @@ pub struct SetMember {
 pub struct GuideSetView {
     pub members: Vec<SetMember>,
     pub params: Option<BlendParams>,
+    /// The library the set was attached from: "finish" clusters the demonstration into it.
+    pub library: Option<i64>,
+    /// How the last demonstration finished into the library was clustered, and the version
+    /// it made.
+    pub last_cluster: Option<(GuideRef, ClusterOutcome)>,
 }
 
 impl GuideSetView {
@@ -40,7 +45,16 @@ impl GuideSetView {
 
     /// A new set (or a member's new version): members already evaluated at the same
     /// version are kept, and so is the weight history of every guide still in the set.
-    pub fn replace(&mut self, guides: Vec<GuideVersion>, params: BlendParams) {
+    pub fn replace(
+        &mut self,
+        guides: Vec<GuideVersion>,
+        params: BlendParams,
+        library: Option<i64>,
+    ) {
+        if library != self.library {
+            self.last_cluster = None;
+        }
+        self.library = library;
         let mut old = std::mem::take(&mut self.members);
         self.members = guides
             .into_iter()
@@ -124,12 +138,12 @@ mod tests {
         let mut v2 = fixtures::version(1, 0.05);
         v2.id = 2;
         let mut set = GuideSetView::default();
-        set.replace(vec![v1.clone(), v2.clone()], BlendParams::default());
+        set.replace(vec![v1.clone(), v2.clone()], BlendParams::default(), None);
         assert!(set.is_active());
         set.members[1].weights.push_back([0.5, 0.25]);
         let mut v2b = v2.clone();
         v2b.version = 2;
-        set.replace(vec![v1.clone(), v2b], BlendParams::default());
+        set.replace(vec![v1.clone(), v2b], BlendParams::default(), None);
         assert_eq!(set.members[1].view.version.version, 2);
         assert_eq!(set.members[1].weights.len(), 1);
         assert_eq!(set.index_of(2), Some(1));

@@ -287,7 +287,11 @@ impl Model {
                 self.set.clear();
                 self.set_guide(guide, now_s)
             }
-            ServerMessage::GuideSetChanged { guides, params } => {
+            ServerMessage::GuideSetChanged {
+                guides,
+                params,
+                library,
+            } => {
                 // The member being edited stays edited (at its newest version).
                 let edited = self.guide.as_ref().map(|g| g.version.id);
                 let pick = guides
@@ -295,8 +299,16 @@ impl Model {
                     .find(|v| Some(v.id) == edited)
                     .or(guides.first())
                     .cloned();
-                self.set.replace(guides, params);
+                self.set.replace(guides, params, library);
                 self.set_guide(pick, now_s)
+            }
+            ServerMessage::Clustered { guide, cluster } => {
+                self.note(format!(
+                    "library {}: guide {} v{}: {}",
+                    cluster.library, guide.id, guide.version, cluster.reason
+                ));
+                self.set.last_cluster = Some((guide, cluster));
+                false
             }
             ServerMessage::RecordingChanged { recording } => {
                 if let Some(st) = &mut self.state {

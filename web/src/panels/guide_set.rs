@@ -37,6 +37,11 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
             p.hysteresis_m * 1e3
         ));
     }
+    if let Some(id) = set.library {
+        ui.small(format!(
+            "from library {id}: finish clusters demonstrations into it"
+        ));
+    }
     let edited = model.guide.as_ref().map(|g| g.version.id);
     for (i, m) in set.members.iter().enumerate() {
         let v = &m.view.version;
@@ -120,7 +125,7 @@ mod tests {
             blend: BlendMode::Probabilistic,
             ..Default::default()
         };
-        model.set.replace(vec![a.clone(), b], params);
+        model.set.replace(vec![a.clone(), b], params, None);
         model.guide = Some(crate::model::GuideView::new(a));
         let mut st = fixtures::state([0.45, 0.0, 0.3]);
         st.blend = Some(BlendState {

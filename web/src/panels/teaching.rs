@@ -6,7 +6,9 @@
 use super::controls::mark;
 use crate::action::Action;
 use crate::model::Model;
-use vguide_shared::protocol::{ClientMessage, GuideMetrics, Mode, RecordRequest};
+use vguide_shared::protocol::{
+    ClientMessage, ClusterDecision, FinishRequest, GuideMetrics, Mode, RecordRequest,
+};
 
 /// Period of continuous sampling, s.
 pub const SAMPLE_PERIOD_S: f64 = 0.02;
@@ -67,8 +69,20 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
     ui.horizontal(|ui| {
         let has = enabled && recording.is_some();
         let r = ui.add_enabled(has, egui::Button::new("✔ finish"));
+        let r = match model.set.library {
+            Some(id) => r.on_hover_text(format!(
+                "cluster the demonstration into library {id}: it refines the nearest guide \
+                 or becomes a new one"
+            )),
+            None => r,
+        };
         if mark(ui, "finish", r).clicked() {
-            send(ClientMessage::Finish { request: None });
+            // In a set attached from a library, the demonstration is clustered into it.
+            let request = model.set.library.map(|id| FinishRequest {
+                library: Some(id),
+                ..FinishRequest::default()
+            });
+            send(ClientMessage::Finish { request });
         }
         let r = ui.add_enabled(has, egui::Button::new("✖ cancel"));
         if mark(ui, "cancel", r).clicked() {
@@ -86,6 +100,7 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
         None => "programming time —".into(),
     };
     line(ui, &time);
+    line(ui, &library_line(model));
     let [a, b] = metrics_lines(model.state.as_ref().and_then(|s| s.metrics).as_ref());
     line(ui, &a);
     line(ui, &b);
@@ -95,6 +110,27 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
 /// One line that never wraps (the full text on hover).
 fn line(ui: &mut egui::Ui, text: &str) {
     ui.add(egui::Label::new(text).truncate());
+}
+
+/// The library the set came from and how the last demonstration was clustered into it
+/// (empty without a library).
+pub fn library_line(model: &Model) -> String {
+    let Some(id) = model.set.library else {
+        return String::new();
+    };
+    match &model.set.last_cluster {
+        Some((g, c)) => {
+            let what = match c.decision {
+                ClusterDecision::Merged => "refined",
+                ClusterDecision::NewGuide => "new guide",
+            };
+            format!(
+                "library {id}: {what} {} v{} · {}",
+                g.id, g.version, c.reason
+            )
+        }
+        None => format!("library {id}: finish clusters the demonstration"),
+    }
 }
 
 /// The scenario metrics on two lines (placeholders without them).
@@ -162,6 +198,43 @@ mod tests {
             panic!("{a:?}");
         };
         assert_eq!(r.sample_period_s, Some(SAMPLE_PERIOD_S));
+    }
+
+    /// In a set attached from a library, finish clusters into it; the answer shows.
+    #[test]
+    fn finish_in_a_library_set_clusters_into_the_library_and_says_how() {
+        use vguide_shared::protocol::{ClusterOutcome, GuideRef};
+        let mut m = fixtures::operator();
+        m.state.as_mut().unwrap().recording = Some(recording(RecordingKind::KeyPoints, 3, false));
+        m.set.library = Some(7);
+        let mut h = Harness::new();
+        h.run(|ui| show(ui, &m));
+        let a = h.click("✔ finish", |ui| show(ui, &m));
+        let [Action::Send(ClientMessage::Finish { request: Some(r) })] = a.as_slice() else {
+            panic!("{a:?}");
+        };
+        assert_eq!(r.library, Some(7));
+        assert_eq!(
+            library_line(&m),
+            "library 7: finish clusters the demonstration"
+        );
+        m.set.last_cluster = Some((
+            GuideRef { id: 3, version: 1 },
+            ClusterOutcome {
+                library: 7,
+                decision: ClusterDecision::NewGuide,
+                merge_threshold_m: 0.02,
+                distances: Vec::new(),
+                reason: "nearest 41.0 mm > 20.0 mm".into(),
+            },
+        ));
+        h.run(|ui| show(ui, &m));
+        let line = "library 7: new guide 3 v1 · nearest 41.0 mm > 20.0 mm";
+        assert!(h.texts().iter().any(|t| t == line), "{:?}", h.texts());
+        // Without a library, finish sends no request.
+        m.set.library = None;
+        let a = h.click("✔ finish", |ui| show(ui, &m));
+        assert_eq!(a, [Action::Send(ClientMessage::Finish { request: None })]);
     }
 
     /// The new user: `continuous` + `record` took one sample, a separate `start sampling`
