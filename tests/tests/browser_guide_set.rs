@@ -3,7 +3,9 @@
 //! the tool towards one branch's end and the weights hand over to that branch; both guides
 //! and both virtual mechanisms are on screen, the "Guides followed" panel shows the weights;
 //! "edit" on the other guide shows its key points, and a gizmo drag on one of them makes a
-//! new version that the session's set takes in.
+//! new version that the session's set takes in. The set is a library's: a demonstration
+//! dragged in the viewer away from both branches and finished is clustered into the library
+//! as a new guide, which the set and the viewer take in, the decision on screen.
 
 use serde_json::{Value, json};
 use std::time::Duration;
@@ -46,6 +48,145 @@ fn on_view(p: &Value, view: &[f64; 4]) -> bool {
     x >= view[0] && y >= view[1] && x <= view[0] + view[2] && y <= view[1] + view[3]
 }
 
+fn key_points_px(st: &Value) -> Vec<[f64; 2]> {
+    st["key_points_px"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(arr::<2>)
+        .collect()
+}
+
+/// Where to press to grab the tool: 15 px beside it, as far as can be from the key points
+/// shown (a press on one selects it); and that point's offset from the tool.
+fn grab_point(st: &Value) -> ([f64; 2], [f64; 2]) {
+    let tool = arr::<2>(&st["tool_px"]);
+    let kps = key_points_px(st);
+    let clear = |p: &[f64; 2]| {
+        kps.iter()
+            .map(|k| (k[0] - p[0]).hypot(k[1] - p[1]))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let at = (0..8)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::FRAC_PI_4;
+            [tool[0] + 15.0 * a.cos(), tool[1] + 15.0 * a.sin()]
+        })
+        .max_by(|p, q| clear(p).total_cmp(&clear(q)))
+        .unwrap();
+    (at, [at[0] - tool[0], at[1] - tool[1]])
+}
+
+/// In `free`, three key points recorded with space: where the tool is (B's end), then
+/// dragged twice by 4 cm away from A's end (on screen, scaled from the key points shown);
+/// "finish" clusters the demonstration into the set's library: far from both guides, a new
+/// guide, which joins the library, the session's set and the viewer, the decision shown.
+async fn demonstrate_and_cluster(
+    page: &Page,
+    s: &vguide_tests::SessionHandle,
+    lib: i64,
+    [ida, idb]: [i64; 2],
+) -> anyhow::Result<()> {
+    page.click_control("mode:free").await?;
+    tokio::time::sleep(Duration::from_millis(800)).await;
+    let st = status(page).await?;
+    // A's key points are shown; its first three lie on the shared straight part, 2/8 of
+    // 0.23 m apart in y: the screen's scale (top view) around the fork.
+    let kps = key_points_px(&st);
+    let px_per_m = (kps[2][0] - kps[0][0]).hypot(kps[2][1] - kps[0][1]) / (0.23 * 2.0 / 8.0);
+    let tool0 = arr::<2>(&st["tool_px"]);
+    let tool_m0 = arr::<3>(&s.state().await?["tool"]["position"]);
+    // The screen direction of world +x: from A's end (x 0.36) towards B's (x 0.54) is +x.
+    let a_end = arr::<2>(&st["set_end_px"][0]);
+    let b_end = arr::<2>(&st["set_end_px"][1]);
+    let len = (b_end[0] - a_end[0]).hypot(b_end[1] - a_end[1]);
+    let dir = [(b_end[0] - a_end[0]) / len, (b_end[1] - a_end[1]) / len];
+    let step_px = 0.04 * px_per_m;
+    for k in 0..3 {
+        if k > 0 {
+            let st = status(page).await?;
+            let (at, _) = grab_point(&st);
+            page.mouse_with("mouseMoved", at[0], at[1], false, CTRL)
+                .await?;
+            tokio::time::sleep(Duration::from_millis(150)).await;
+            page.mouse_with("mousePressed", at[0], at[1], true, CTRL)
+                .await?;
+            page.wait_for("vguideStatus.drag === 'hand'", Duration::from_secs(10))
+                .await?;
+            let to = [at[0] + dir[0] * step_px, at[1] + dir[1] * step_px];
+            for j in 1..=20 {
+                let u = j as f64 / 20.0;
+                let (x, y) = (at[0] + (to[0] - at[0]) * u, at[1] + (to[1] - at[1]) * u);
+                page.mouse_with("mouseMoved", x, y, true, CTRL).await?;
+                tokio::time::sleep(Duration::from_millis(40)).await;
+            }
+            tokio::time::sleep(Duration::from_millis(1200)).await;
+            record(page).await?;
+            page.mouse_with("mouseReleased", to[0], to[1], false, CTRL)
+                .await?;
+            page.wait_for("vguideStatus.drag === 'none'", Duration::from_secs(20))
+                .await?;
+        } else {
+            record(page).await?;
+        }
+    }
+    let tool_m = arr::<3>(&s.state().await?["tool"]["position"]);
+    let moved = (tool_m[0] - tool_m0[0]).hypot(tool_m[1] - tool_m0[1]);
+    assert!(moved > 0.05, "two drags moved the tool {moved} m");
+    let tool1 = arr::<2>(&status(page).await?["tool_px"]);
+    eprintln!(
+        "BROWSER GUIDE SET: demonstration dragged {:.0} px ({:.0} mm) from {tool0:?}",
+        (tool1[0] - tool0[0]).hypot(tool1[1] - tool0[1]),
+        moved * 1e3
+    );
+    page.click_control("finish").await?;
+    page.wait_for(
+        "vguideStatus.cluster_decision !== null && vguideStatus.set_ids.length === 3",
+        Duration::from_secs(30),
+    )
+    .await?;
+    let st = status(page).await?;
+    assert_eq!(st["cluster_decision"], "new_guide", "{}", st["cluster_reason"]);
+    let new_id = st["cluster_guide"].as_f64().unwrap() as i64;
+    let l = page_api_library(s, lib).await?;
+    assert_eq!(l, [ida, idb, new_id], "the library took the new guide");
+    let set: Vec<i64> = s.state().await?["blend"]["guides"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| g["id"].as_i64().unwrap())
+        .collect();
+    assert_eq!(set, [ida, idb, new_id], "the session's set took it");
+    let reason = st["cluster_reason"].as_str().unwrap().to_string();
+    assert!(reason.contains("new guide"), "{reason}");
+    save_screenshot("guide-set-clustered", &page.screenshot().await?);
+    eprintln!("BROWSER GUIDE SET: clustered in the viewer: {reason}");
+    Ok(())
+}
+
+/// Records a key point with space and waits for it.
+async fn record(page: &Page) -> anyhow::Result<()> {
+    let n = status(page).await?["recorded"].as_f64().unwrap_or(0.0);
+    page.key(" ", "Space", 32, 0).await?;
+    page.wait_for(
+        &format!("vguideStatus.recorded > {n}"),
+        Duration::from_secs(20),
+    )
+    .await?;
+    Ok(())
+}
+
+/// The library's guides, over REST.
+async fn page_api_library(s: &vguide_tests::SessionHandle, lib: i64) -> anyhow::Result<Vec<i64>> {
+    let l = s.api.get(&format!("/api/v1/libraries/{lib}")).await?.json;
+    Ok(l["guides"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_i64().unwrap())
+        .collect())
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_operator_picks_a_branch_in_the_viewer() -> anyhow::Result<()> {
     let (srv, _dir) = viewer_server().await?;
@@ -60,11 +201,21 @@ async fn the_operator_picks_a_branch_in_the_viewer() -> anyhow::Result<()> {
     s.hand(branch(0.54, 0.0), Some(DOWN)).await?;
     tokio::time::sleep(Duration::from_secs(2)).await;
     s.release().await?;
+    let lib = api
+        .post(
+            "/api/v1/libraries",
+            None,
+            &json!({ "name": "bins", "guides": [ida, idb], "merge_threshold_m": 0.02 }),
+        )
+        .await?
+        .json["id"]
+        .as_i64()
+        .unwrap();
     let r = api
         .put(
             &s.path("/guides"),
             Some(&s.token),
-            &json!({ "guides": [{ "id": ida }, { "id": idb }], "blend": "probabilistic", "sigma_m": 0.01 }),
+            &json!({ "library": lib, "blend": "probabilistic", "sigma_m": 0.01 }),
         )
         .await?;
     assert_eq!(r.status, 200, "{}", r.json);
@@ -83,7 +234,8 @@ async fn the_operator_picks_a_branch_in_the_viewer() -> anyhow::Result<()> {
         .await?;
     page.wait_for(
         "window.vguideStatus && vguideStatus.connected && vguideStatus.frames > 5 \
-         && vguideStatus.set_ids.length === 2 && vguideStatus.set_followed !== null",
+         && vguideStatus.set_ids.length === 2 && vguideStatus.set_followed !== null \
+         && vguideStatus.library !== null",
         Duration::from_secs(60),
     )
     .await?;
@@ -98,6 +250,7 @@ async fn the_operator_picks_a_branch_in_the_viewer() -> anyhow::Result<()> {
         .map(|v| v.as_f64().unwrap() as i64)
         .collect();
     assert_eq!(ids, [ida, idb]);
+    assert_eq!(st["library"].as_f64(), Some(lib as f64));
     assert_eq!(st["edited_guide"].as_f64(), Some(ida as f64));
     let w0: Vec<f64> = st["set_weights"]
         .as_array()
@@ -120,28 +273,8 @@ async fn the_operator_picks_a_branch_in_the_viewer() -> anyhow::Result<()> {
     .await?;
     tokio::time::sleep(Duration::from_millis(300)).await;
     let st = status(&page).await?;
-    let tool = arr::<2>(&st["tool_px"]);
-    let kps: Vec<[f64; 2]> = st["key_points_px"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(arr::<2>)
-        .collect();
-    let at = (0..8)
-        .map(|k| {
-            let a = k as f64 * std::f64::consts::FRAC_PI_4;
-            [tool[0] + 15.0 * a.cos(), tool[1] + 15.0 * a.sin()]
-        })
-        .max_by(|p, q| {
-            let clear = |p: &[f64; 2]| {
-                kps.iter()
-                    .map(|k| (k[0] - p[0]).hypot(k[1] - p[1]))
-                    .fold(f64::INFINITY, f64::min)
-            };
-            clear(p).total_cmp(&clear(q))
-        })
-        .unwrap();
-    let off = [at[0] - tool[0], at[1] - tool[1]];
+    let kps = key_points_px(&st);
+    let (at, off) = grab_point(&st);
     page.mouse_with("mouseMoved", at[0], at[1], false, CTRL)
         .await?;
     tokio::time::sleep(Duration::from_millis(150)).await;
@@ -246,6 +379,7 @@ async fn the_operator_picks_a_branch_in_the_viewer() -> anyhow::Result<()> {
     }
     assert!(swapped, "the set did not take A's version 2");
     save_screenshot("guide-set-edited-a", &page.screenshot().await?);
+    demonstrate_and_cluster(&page, &s, lib, [ida, idb]).await?;
     page.close().await?;
     drop(browser);
     srv.stop().await?;

@@ -100,7 +100,15 @@ pub fn show(ui: &mut egui::Ui, model: &Model) -> Vec<Action> {
         None => "programming time —".into(),
     };
     line(ui, &time);
-    line(ui, &library_line(model));
+    let why = model
+        .set
+        .last_cluster
+        .as_ref()
+        .map(|(_, c)| c.reason.as_str());
+    let r = ui.add(egui::Label::new(library_line(model)).truncate());
+    if let Some(why) = why {
+        r.on_hover_text(why);
+    }
     let [a, b] = metrics_lines(model.state.as_ref().and_then(|s| s.metrics).as_ref());
     line(ui, &a);
     line(ui, &b);
@@ -120,14 +128,19 @@ pub fn library_line(model: &Model) -> String {
     };
     match &model.set.last_cluster {
         Some((g, c)) => {
-            let what = match c.decision {
-                ClusterDecision::Merged => "refined",
-                ClusterDecision::NewGuide => "new guide",
+            let (what, cmp) = match c.decision {
+                ClusterDecision::Merged => (format!("#{} refined → v{}", g.id, g.version), "≤"),
+                ClusterDecision::NewGuide => (format!("new guide #{}", g.id), ">"),
             };
-            format!(
-                "library {id}: {what} {} v{} · {}",
-                g.id, g.version, c.reason
-            )
+            let nearest = c.distances.first().map_or(String::new(), |d| {
+                format!(
+                    " · #{} at {:.1} {cmp} {:.1} mm",
+                    d.id,
+                    d.distance_m * 1e3,
+                    c.merge_threshold_m * 1e3
+                )
+            });
+            format!("library {id}: {what}{nearest}")
         }
         None => format!("library {id}: finish clusters the demonstration"),
     }
@@ -203,7 +216,7 @@ mod tests {
     /// In a set attached from a library, finish clusters into it; the answer shows.
     #[test]
     fn finish_in_a_library_set_clusters_into_the_library_and_says_how() {
-        use vguide_shared::protocol::{ClusterOutcome, GuideRef};
+        use vguide_shared::protocol::{ClusterOutcome, GuideDistance, GuideRef};
         let mut m = fixtures::operator();
         m.state.as_mut().unwrap().recording = Some(recording(RecordingKind::KeyPoints, 3, false));
         m.set.library = Some(7);
@@ -224,12 +237,16 @@ mod tests {
                 library: 7,
                 decision: ClusterDecision::NewGuide,
                 merge_threshold_m: 0.02,
-                distances: Vec::new(),
-                reason: "nearest 41.0 mm > 20.0 mm".into(),
+                distances: vec![GuideDistance {
+                    id: 2,
+                    version: 1,
+                    distance_m: 0.041,
+                }],
+                reason: "the nearest guide, 2, is 41.0 mm from the demonstration".into(),
             },
         ));
         h.run(|ui| show(ui, &m));
-        let line = "library 7: new guide 3 v1 · nearest 41.0 mm > 20.0 mm";
+        let line = "library 7: new guide #3 · #2 at 41.0 > 20.0 mm";
         assert!(h.texts().iter().any(|t| t == line), "{:?}", h.texts());
         // Without a library, finish sends no request.
         m.set.library = None;
