@@ -30,6 +30,13 @@ fn contour(n: usize, parameterization: Parameterization) -> GuideSpec {
     }
 }
 
+/// x % 1.0 for 0 ≤ x < 2⁶³, bit for bit (both are exact), without the ~20 ns libm `fmod` call
+/// that would otherwise be a sixth of what `pose_and_jacobian` measures.
+#[inline(always)]
+fn frac(x: f64) -> f64 {
+    x - (x as u64) as f64
+}
+
 fn bench(c: &mut Criterion) {
     for param in [Parameterization::Chord, Parameterization::ArcLength] {
         let name = param.as_str();
@@ -40,7 +47,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 // Golden-ratio stride over [0, s_max]: no cache-friendly repetition.
                 k = k.wrapping_add(1);
-                let s = smax * ((k as f64 * 0.618_033_988_75) % 1.0);
+                let s = smax * frac(k as f64 * 0.618_033_988_75);
                 black_box(x.sample(black_box(s)))
             })
         });

@@ -15,7 +15,7 @@ pub(crate) struct Lookup {
 }
 
 /// Buckets per interval.
-const BUCKETS_PER_INTERVAL: usize = 2;
+const BUCKETS_PER_INTERVAL: usize = 4;
 
 impl Lookup {
     /// Builds the grid for non-decreasing finite `breaks` (at least two, not all equal).
@@ -51,6 +51,11 @@ impl Lookup {
         // Rounding in k can start one bucket late; step back if so.
         while i > 0 && breaks[i] > x {
             i -= 1;
+        }
+        // The usual single step over a breakpoint inside the bucket, without a branch (a query
+        // is as likely to fall before as after it, so a branch would be mispredicted often).
+        if i + 1 < m {
+            i += usize::from(breaks[i + 1] <= x);
         }
         while i + 1 < m && breaks[i + 1] <= x {
             i += 1;

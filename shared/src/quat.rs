@@ -49,13 +49,42 @@ pub fn conj(q: &Quat) -> Quat {
     Quaternion::new(q.w, -q.i, -q.j, -q.k)
 }
 
+/// atan2(n, w)/n for n = √`n2` ≤ 0.1·w (the small angles of SQUAD and of pose errors), with no
+/// `atan2` call: with t = n/w and z = t² = n²/w²,
+/// atan2(n, w)/n = (1/w)·atan(t)/t = (1/w)·(1 − z/3 + z²/5 − z³/7 + … + (−z)^k/(2k+1)),
+/// truncated after k = 3 for z ≤ 1e-4 and after k = 7 for z ≤ 1e-2 (relative truncation errors
+/// below z⁴/9 ≤ 1.2e-17 and z⁸/17 ≤ 5.9e-18, under a tenth of an ulp). Also exact at n = 0
+/// (1/w, the limit). None when w ≤ 0 or n > 0.1·w.
+#[inline(always)]
+pub(crate) fn atan2_over_n(n2: f64, w: f64) -> Option<f64> {
+    if !(w > 0.0 && n2 <= 1e-2 * w * w) {
+        return None;
+    }
+    let inv_w = 1.0 / w;
+    let z = n2 * inv_w * inv_w;
+    let series = if z <= 1e-4 {
+        1.0 - z * (1.0 / 3.0 - z * (1.0 / 5.0 - z * (1.0 / 7.0)))
+    } else {
+        // Estrin: the two halves in z² evaluate in parallel.
+        let z2 = z * z;
+        let lo = 1.0 - z * (1.0 / 3.0) + z2 * (1.0 / 5.0 - z * (1.0 / 7.0));
+        let hi = 1.0 / 9.0 - z * (1.0 / 11.0) + z2 * (1.0 / 13.0 - z * (1.0 / 15.0));
+        lo + z2 * z2 * hi
+    };
+    Some(inv_w * series)
+}
+
 /// Sec. 5 (quaternion logarithm): log q = (0, v̂·atan2(|v|, w)) for q = (w, v) of unit norm.
 ///
-/// Uses `atan2`, not `acos(w)`, so it is exact at small angles. Returns the vector part.
+/// Uses `atan2` (its Taylor series when |v| ≤ 0.1·w), not `acos(w)`, so it is exact
+/// at small angles. Returns the vector part.
 /// For q = −1 the axis is undefined and the x axis is returned (angle π).
 #[inline]
 pub fn log(q: &Quat) -> Vector3<f64> {
     let v = Vector3::new(q.i, q.j, q.k);
+    if let Some(ratio) = atan2_over_n(v.norm_squared(), q.w) {
+        return v * ratio;
+    }
     let n = v.norm();
     if n < 1e-9 {
         if q.w > 0.0 {

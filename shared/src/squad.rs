@@ -58,83 +58,116 @@ impl Segment {
         }
     }
 
-    /// A = Slerp(u; q_n, q_{n+1}), B = Slerp(u; a_n, a_{n+1}), and C = A⁻¹B with its angle.
+    /// A = Slerp(u; q_n, q_{n+1}), B = Slerp(u; a_n, a_{n+1}), and C = A⁻¹B with its log.
     #[inline(always)]
-    fn slerps(&self, u: f64) -> (Quat, Quat, HalfAngle) {
+    fn slerps(&self, u: f64) -> (Quat, Quat, LogC) {
         let (sa, ca) = sin_cos(u * self.theta_v);
         let a = self.q * ca + self.q_axis * sa;
         let (sb, cb) = sin_cos(u * self.theta_w);
         let b = self.a * cb + self.a_axis * sb;
         let c = quat::conj_mul(&a, &b);
-        (a, c, HalfAngle::new(&c))
+        (a, c, LogC::new(&c))
     }
 }
 
 /// (sin x, cos x). For |x| ≤ 0.1 (the usual size of SQUAD's per-segment angles) by their
-/// Taylor series, inlined: sin x = x − x³/3! + x⁵/5! − x⁷/7! + x⁹/9! and
-/// cos x = 1 − x²/2! + x⁴/4! − … + x¹⁰/10!, truncated with relative errors below
-/// x¹⁰/11! ≤ 2.6e-18 and x¹²/12! ≤ 2.1e-21 (less than half an ulp); otherwise `f64::sin_cos`.
+/// Taylor series, inlined: sin x = x·sinc x and cos x from [`sinc_cos_sq`]; otherwise
+/// `f64::sin_cos`.
 #[inline(always)]
 fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() <= 0.1 {
-        let z = x * x;
-        let s = x + x * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z / 362_880.0)));
-        let c = 1.0
-            - z * (0.5
-                - z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40_320.0 - z / 3_628_800.0))));
-        (s, c)
+        let (sinc, c) = sinc_cos_series(x * x);
+        (x * sinc, c)
     } else {
         x.sin_cos()
     }
 }
 
-/// The angle φ = atan2(|vec C|, w_C) = |log C| of a unit quaternion C (Sec. 5), with
-/// n = |vec C| = sin φ and 1/n.
-#[derive(Clone, Copy)]
-struct HalfAngle {
-    phi: f64,
-    n: f64,
-    /// 1/n, or 0 when n ≤ [`TINY_SIN`].
-    inv_n: f64,
+/// (sin x/x, cos x) from z = x² ≤ 0.01 by their Taylor series:
+/// sin x/x = 1 − z/3! + z²/5! − z³/7! + z⁴/9! and cos x = 1 − z/2! + z²/4! − … + z⁵/10!,
+/// truncated with relative errors below z⁵/11! ≤ 2.6e-18 and z⁶/12! ≤ 2.1e-21 (less than half
+/// an ulp). Each is split in z² (Estrin) so that its halves evaluate in parallel.
+#[inline(always)]
+fn sinc_cos_series(z: f64) -> (f64, f64) {
+    let z2 = z * z;
+    let sinc = (1.0 - z * (1.0 / 6.0))
+        + z2 * ((1.0 / 120.0 - z * (1.0 / 5040.0)) + z2 * (1.0 / 362_880.0));
+    let cos = (1.0 - z * 0.5)
+        + z2 * ((1.0 / 24.0 - z * (1.0 / 720.0)) + z2 * (1.0 / 40_320.0 - z * (1.0 / 3_628_800.0)));
+    (sinc, cos)
 }
 
-/// Below this |vec C| the axis of C is not used: log C = vec C/w_C (w_C > 0), since
-/// atan2(n, w)/n = (1/w)(1 − n²/(3w²) + …) is then exact in f64, or [`quat::log`] (C ≈ −1).
+/// (sin x/x, cos x) from z = x² ≥ 0: [`sinc_cos_series`] for z ≤ 0.01, else from
+/// `f64::sin_cos` of x = √z.
+#[inline(always)]
+fn sinc_cos_sq(z: f64) -> (f64, f64) {
+    if z <= 1e-2 {
+        sinc_cos_series(z)
+    } else {
+        let x = z.sqrt();
+        let (s, c) = x.sin_cos();
+        (s / x, c)
+    }
+}
+
+/// log C of a unit quaternion C (Sec. 5) with φ² = |log C|² and φ/n, n = |vec C| = sin φ,
+/// φ = atan2(n, w_C): log C = vec C·φ/n.
+#[derive(Clone, Copy)]
+struct LogC {
+    v: Vector3<f64>,
+    phi2: f64,
+    /// φ/n (1/w_C when n ≤ [`TINY_SIN`] and w_C > 0; infinite when C = −1).
+    ratio: f64,
+}
+
+/// Below this |vec C| (outside [`quat::atan2_over_n`]'s range, i.e. w_C ≤ 0) the axis of C is
+/// not used: log C = vec C/w_C (w_C > 0), since atan2(n, w)/n = (1/w)(1 − n²/(3w²) + …) is
+/// then exact in f64, or [`quat::log`] (C ≈ −1).
 const TINY_SIN: f64 = 1e-12;
 
-impl HalfAngle {
+impl LogC {
+    /// With no `atan2`, square root or division but 1/w_C where C is within 0.1 rad of 1
+    /// (always, on a SQUAD segment whose intermediates are near its keys).
     #[inline(always)]
     fn new(c: &Quat) -> Self {
-        let n = (c.i * c.i + c.j * c.j + c.k * c.k).sqrt();
-        let phi = n.atan2(c.w);
-        let inv_n = if n > TINY_SIN { 1.0 / n } else { 0.0 };
-        Self { phi, n, inv_n }
-    }
-
-    /// log C (vector part).
-    #[inline(always)]
-    fn log(&self, c: &Quat) -> Vector3<f64> {
         let cv = Vector3::new(c.i, c.j, c.k);
-        if self.n > TINY_SIN {
-            cv * (self.phi * self.inv_n)
-        } else if c.w > 0.0 {
-            cv * (1.0 / c.w)
-        } else {
-            quat::log(c)
+        let n2 = cv.norm_squared();
+        match quat::atan2_over_n(n2, c.w) {
+            Some(ratio) => Self {
+                v: cv * ratio,
+                phi2: n2 * ratio * ratio,
+                ratio,
+            },
+            None => Self::general(c),
         }
     }
 
-    /// vec exp(h·log C) = log C·sin(hφ)/φ, given (sin hφ) = `se`: vec C·se/n, or h·log C when
-    /// n is tiny (then hφ is too, and sin(hφ)/φ = h to rounding).
-    #[inline(always)]
-    fn power_vec(&self, c: &Quat, log_c: &Vector3<f64>, h: f64, se: f64) -> Vector3<f64> {
-        if self.n > TINY_SIN {
-            Vector3::new(c.i, c.j, c.k) * (se * self.inv_n)
+    #[cold]
+    fn general(c: &Quat) -> Self {
+        let cv = Vector3::new(c.i, c.j, c.k);
+        let n = cv.norm();
+        let phi = n.atan2(c.w);
+        let (v, ratio) = if n > TINY_SIN {
+            let ratio = phi / n;
+            (cv * ratio, ratio)
         } else if c.w > 0.0 {
-            log_c * h
+            (cv * (1.0 / c.w), 1.0 / c.w)
         } else {
-            log_c * (se / self.phi)
+            (quat::log(c), phi / n)
+        };
+        Self {
+            v,
+            phi2: v.norm_squared(),
+            ratio,
         }
+    }
+
+    /// exp(h·log C) = (cos hφ, log C·h·sinc(hφ)), and sinc(hφ) = sin(hφ)/(hφ).
+    #[inline(always)]
+    fn power(&self, h: f64) -> (Quat, f64) {
+        let (sinc, cos) = sinc_cos_sq(h * h * self.phi2);
+        let e = self.v * (h * sinc);
+        (Quat::new(cos, e.x, e.y, e.z), sinc)
     }
 }
 
@@ -200,18 +233,12 @@ impl Squad {
     /// [`Self::eval`] on segment i at u = t − i.
     ///
     /// With C = A⁻¹B = exp(log C), φ = |log C|: Slerp(h; A, B) = A·exp(h·log C) =
-    /// A·(cos hφ, log C·sin(hφ)/φ), h = 2u(1−u).
+    /// A·(cos hφ, log C·h·sinc(hφ)), h = 2u(1−u), sinc x = sin x/x.
     #[inline(always)]
     pub(crate) fn eval_local(&self, i: usize, u: f64) -> Quat {
-        let (a, c, ha) = self.segments[i].slerps(u);
-        let h = 2.0 * u * (1.0 - u);
-        let (se, ce) = sin_cos(h * ha.phi);
-        let e = if ha.n > TINY_SIN {
-            Vector3::new(c.i, c.j, c.k) * (se * ha.inv_n)
-        } else {
-            ha.power_vec(&c, &ha.log(&c), h, se)
-        };
-        quat::mul(&a, &Quat::new(ce, e.x, e.y, e.z))
+        let (a, _, log_c) = self.segments[i].slerps(u);
+        let (e, _) = log_c.power(2.0 * u * (1.0 - u));
+        quat::mul(&a, &e)
     }
 
     /// q(t) and its world-frame angular velocity ω(t) = vec(2·q̇·q⁻¹) (Eq. 35), in rad per unit t.
@@ -222,7 +249,7 @@ impl Squad {
     /// ω = R_A·(2v + J_l(r)·ṙ), where J_l is the SO(3) left Jacobian
     /// ([`quat::left_jacobian`]). The sines and cosines J_l and J_l⁻¹ need are recovered from
     /// C and Exp(r/2) themselves (half-angle identities), so one call costs three sin/cos pairs
-    /// and one arctangent.
+    /// and one arctangent (all by series at the usual small angles).
     #[inline]
     pub fn eval_with_omega(&self, t: f64) -> (Quat, Vector3<f64>) {
         let (i, u) = self.locate(t);
@@ -233,46 +260,38 @@ impl Squad {
     #[inline(always)]
     pub(crate) fn eval_with_omega_local(&self, i: usize, u: f64) -> (Quat, Vector3<f64>) {
         let sg = &self.segments[i];
-        let (a, c, ha) = sg.slerps(u);
-        let (phi, n, cw) = (ha.phi, ha.n, c.w);
-        let log_c = ha.log(&c);
-        let rho = log_c * 2.0;
+        let (a, c, log_c) = sg.slerps(u);
+        let rho = log_c.v * 2.0;
         let h = 2.0 * u * (1.0 - u);
         let hdot = 2.0 - 4.0 * u;
-        // E = Exp(r) = exp(h·log C): half angle h·φ.
-        let half_r = h * phi;
-        let (se, ce) = sin_cos(half_r);
-        let e = ha.power_vec(&c, &log_c, h, se);
-        let q = quat::mul(&a, &Quat::new(ce, e.x, e.y, e.z));
+        // E = Exp(r) = exp(h·log C): half angle x = h·φ.
+        let (e, sinc) = log_c.power(h);
+        let q = quat::mul(&a, &e);
         // ρ̇ = J_l⁻¹(ρ)·ω_C = ω_C − ½a₁ + k·a₂, a₁ = ρ×ω_C, a₂ = ρ×a₁,
-        // k = 1/θ² − (1 + cos θ)/(2θ sin θ) = 1/θ² − w_C/(2θ|vec C|) = (n − φ·w_C)/(4φ²n),
+        // k = 1/θ² − (1 + cos θ)/(2θ sin θ) = 1/θ² − w_C/(2θ|vec C|) = (1 − w_C·φ/n)/θ²,
         // θ = 2φ, n = |vec C|.
         let omega_c = quat::rotate(&c, &sg.w2) - sg.v2;
-        let th2 = rho.norm_squared();
+        let th2 = 4.0 * log_c.phi2;
         let k = if th2 < 1e-4 {
-            1.0 / 12.0 + th2 / 720.0 + th2 * th2 / 30240.0
+            1.0 / 12.0 + th2 * (1.0 / 720.0 + th2 * (1.0 / 30240.0))
         } else {
-            (n - phi * cw) / (4.0 * phi * phi * n)
+            (1.0 - c.w * log_c.ratio) / th2
         };
         let a1 = rho.cross(&omega_c);
         let a2 = rho.cross(&a1);
         let rho_dot = omega_c - a1 * 0.5 + a2 * k;
         let r_dot = rho * hdot + rho_dot * h;
         // J_l(r)·ṙ = ṙ + α·r×ṙ + β·r×(r×ṙ), α = (1 − cos θ_r)/θ_r², β = (θ_r − sin θ_r)/θ_r³,
-        // θ_r = 2hφ, with cos θ_r = 1 − 2se², sin θ_r = 2·se·ce. As r = hρ is parallel to ρ and
+        // θ_r = 2x: α = 2sin²x/θ_r² = ½sinc²x, β = (1 − sinc x·cos x)/θ_r² (by its series at
+        // small θ_r, where that difference cancels). As r = hρ is parallel to ρ and
         // ρ×a₂ = −θ²a₁ (ρ·a₁ = 0): r×ṙ = h²(m·a₁ − ½a₂) and r×(r×ṙ) = h³(m·a₂ + ½θ²a₁),
         // m = 1 − kθ², so the four cross products reduce to a₁ and a₂.
         let thr2 = h * h * th2;
-        let (alpha, beta) = if thr2 < 1e-4 {
-            (
-                0.5 - thr2 / 24.0 + thr2 * thr2 / 720.0,
-                1.0 / 6.0 - thr2 / 120.0 + thr2 * thr2 / 5040.0,
-            )
+        let alpha = 0.5 * sinc * sinc;
+        let beta = if thr2 < 1e-4 {
+            1.0 / 6.0 - thr2 * (1.0 / 120.0 - thr2 * (1.0 / 5040.0))
         } else {
-            let thr = 2.0 * half_r;
-            let inv = 1.0 / thr;
-            let inv2 = inv * inv;
-            (2.0 * se * se * inv2, (thr - 2.0 * se * ce) * inv2 * inv)
+            (1.0 - sinc * e.w) / thr2
         };
         let m = 1.0 - k * th2;
         let (ah2, bh3) = (alpha * h * h, beta * h * h * h);

@@ -253,9 +253,8 @@ impl XSpline {
                 } else {
                     x_t * (floor * dg / sigma)
                 };
-                let norm = (j.fixed_rows::<3>(0).norm_squared()
-                    + l2 * j.fixed_rows::<3>(3).norm_squared())
-                .sqrt();
+                // |j|_L = max(σ, floor)·g′ (T̂ has unit norm; σ is NaN only when stationary).
+                let norm = sigma.max(floor) * dg;
                 if norm >= CHORD_MIN_NORM {
                     j
                 } else if stationary {
@@ -329,7 +328,7 @@ impl XSpline {
         let l2 = self.spec.lever_arm_m.powi(2);
         let smp = self.sample(s);
         let ep = p - smp.position;
-        let eth = quat::rotation_vector(&(q * quat::conj(&smp.orientation)));
+        let eth = quat::rotation_vector(&quat::mul(q, &quat::conj(&smp.orientation)));
         let jp = smp.jacobian.fixed_rows::<3>(0);
         let jw = smp.jacobian.fixed_rows::<3>(3);
         let grad = -(jp.dot(&ep) + l2 * jw.dot(&eth));
@@ -345,6 +344,8 @@ impl XSpline {
     /// Newton on the exact gradient of ½d², with a Gauss–Newton first step and secant curvature
     /// afterwards, kept inside a bracket [lo, hi] that holds the minimum (bisection when a step
     /// leaves it); a step that increases the distance is not taken but shrinks the bracket.
+    /// It ends when the Newton step |g/curvature|, or the step taken, is at most
+    /// 1e-11·(1 + s_max), or the bracket is that narrow.
     pub fn project_local(&self, p: &Vector3<f64>, q: &Quat, s_init: f64) -> Projection {
         let tol = 1e-11 * (1.0 + self.s_max);
         let (mut s, mut g, mut gn, mut d) = self.distance_gradient(p, q, s_init);
@@ -365,7 +366,13 @@ impl XSpline {
                 Some((sp, gp)) if s != sp && (g - gp) / (s - sp) > 0.0 => (g - gp) / (s - sp),
                 _ => gn.max(f64::MIN_POSITIVE),
             };
-            let mut s_new = s - g / curvature;
+            let step = g / curvature;
+            // Converged: checked on the step itself, as at the minimum s − step can round onto
+            // s, the bracket's end, which would send the iteration bisecting the bracket.
+            if step.abs() <= tol {
+                break;
+            }
+            let mut s_new = s - step;
             if !(s_new > lo && s_new < hi) {
                 s_new = 0.5 * (lo + hi);
             }
