@@ -400,11 +400,14 @@ fn stability_under_random_pushes() {
     let s1 = h.run(1000);
     let s2 = h.run(4000);
     let speed = |s: &Snapshot| s.dq.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let s3 = h.run(4000);
+    // Decays, or was already at rest (below 1 mrad/s) when it was let go.
     assert!(
-        speed(&s2) < 0.1 && speed(&s2) < speed(&s1),
+        speed(&s2) < 0.1 && (speed(&s2) < speed(&s1) || speed(&s1) < 1e-3),
         "still moving: {:?}",
         s2.dq
     );
+    assert!(speed(&s3) < 1e-3, "not at rest: {:?}", s3.dq);
     assert!(lateral_distance(&s2) < 1e-3);
     assert_eq!(s2.fault_count, 0);
 }

@@ -33,6 +33,9 @@ pub const APPROACH_SPEED_M_PER_S: f64 = 0.25;
 pub const APPROACH_SPEED_RAD_PER_S: f64 = 0.5;
 /// How far s_vm may run past an end of the guide, m (the virtual stops' overtravel).
 pub const VM_OVERTRAVEL_M: f64 = 0.002;
+/// T_stop: the time constant over which s_vm comes to rest at a virtual stop, s
+/// (docs/architecture.md §4 "Virtual stops").
+pub const VM_STOP_TIME_S: f64 = 0.01;
 /// Within this distance of the VM the approach hands over to Eq. (4) even when the guide must
 /// hold more than the caps (an operator pulling on the tool), m.
 pub const APPROACH_DONE_M: f64 = 0.003;
@@ -427,12 +430,18 @@ impl GuideController {
             let num = js.dot(&(k.component_mul(&e) + b.component_mul(twist)))
                 + g.vm_stiffness * (s_cons - self.s_vm);
             let den = g.vm_damping + js.dot(&b.component_mul(&js));
-            let s_dot = num / den;
             // docs/architecture.md §4 "Virtual stops": s_vm stays within OVERTRAVEL_M of the
             // ends. Past an end X_vm is the end itself, so s_vm moving there moves nothing: a
             // dead zone whose stored travel made a tool pulled past the start ring at ±5 mm.
-            let s_next = (self.s_vm + s_dot * dt_s)
-                .clamp(-VM_OVERTRAVEL_M, spline.s_max() + VM_OVERTRAVEL_M);
+            // Approaching a stop, ṡ ≤ (stop − s_vm)/T_stop, so the VM comes to rest over
+            // ~T_stop instead of in one tick (which is a step B·J_s·ṡ in Eq. (4)'s damping:
+            // 9.8 N in one tick at the end of a guide).
+            let (lo, hi) = (-VM_OVERTRAVEL_M, spline.s_max() + VM_OVERTRAVEL_M);
+            let s_dot = (num / den).clamp(
+                (lo - self.s_vm).min(0.0) / VM_STOP_TIME_S,
+                (hi - self.s_vm).max(0.0) / VM_STOP_TIME_S,
+            );
+            let s_next = (self.s_vm + s_dot * dt_s).clamp(lo, hi);
             (s_next, (s_next - self.s_vm) / dt_s)
         };
         if self.mode != Mode::Free {
