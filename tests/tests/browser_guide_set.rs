@@ -146,7 +146,11 @@ async fn demonstrate_and_cluster(
     )
     .await?;
     let st = status(page).await?;
-    assert_eq!(st["cluster_decision"], "new_guide", "{}", st["cluster_reason"]);
+    assert_eq!(
+        st["cluster_decision"], "new_guide",
+        "{}",
+        st["cluster_reason"]
+    );
     let new_id = st["cluster_guide"].as_f64().unwrap() as i64;
     let l = page_api_library(s, lib).await?;
     assert_eq!(l, [ida, idb, new_id], "the library took the new guide");

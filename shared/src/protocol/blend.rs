@@ -82,6 +82,21 @@ pub struct SetGuidesRequest {
     pub tank_max_j: f64,
 }
 
+impl Default for SetGuidesRequest {
+    /// No guides, `single`, and the documented defaults (what `{}` deserializes to).
+    fn default() -> Self {
+        Self {
+            guides: Vec::new(),
+            library: None,
+            blend: BlendMode::Single,
+            sigma_m: DEFAULT_SIGMA_M,
+            hysteresis_m: DEFAULT_HYSTERESIS_M,
+            energy_tank: true,
+            tank_max_j: DEFAULT_TANK_MAX_J,
+        }
+    }
+}
+
 impl SetGuidesRequest {
     /// The blending parameters of the request.
     pub fn params(&self) -> BlendParams {
@@ -163,4 +178,16 @@ pub struct BlendState {
     pub followed: usize,
     /// Energy in the tank, J (docs/blending.md "Passivity").
     pub tank_j: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_request_is_what_an_empty_body_means() {
+        let empty: SetGuidesRequest = serde_json::from_str("{}").unwrap();
+        assert_eq!(empty, SetGuidesRequest::default());
+        assert_eq!(empty.params(), BlendParams::default());
+    }
 }

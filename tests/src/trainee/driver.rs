@@ -2,6 +2,9 @@
 //! One Shot and Iterative teaching, and [`run`].
 
 use super::*;
+use vguide_shared::protocol::{
+    self, ClockKind, CreateSession, FinishRequest, RecordRequest, RecordingKind,
+};
 
 /// Hand target: position and (optional) orientation.
 pub(super) type Target = (Vector3<f64>, Option<UnitQuaternion<f64>>);
@@ -71,15 +74,17 @@ impl<'a> Hands<'a> {
         Ok(())
     }
 
-    /// Presses record (`body` for continuous sampling).
-    pub(super) async fn record(&mut self, body: Option<&Value>) -> Result<RecordingState> {
-        let r = self.s.record(body).await?;
+    /// Presses record (`req` for continuous sampling).
+    pub(super) async fn record(&mut self, req: Option<RecordRequest>) -> Result<RecordingState> {
+        let body = req.map(serde_json::to_value).transpose()?;
+        let r = self.s.record(body.as_ref()).await?;
         Ok(serde_json::from_value(r)?)
     }
 
     /// Finishes the recording: the new version.
-    pub(super) async fn finish(&mut self, body: Option<&Value>) -> Result<GuideVersion> {
-        let v = self.s.finish(body).await?;
+    pub(super) async fn finish(&mut self, req: Option<FinishRequest>) -> Result<GuideVersion> {
+        let body = req.map(serde_json::to_value).transpose()?;
+        let v = self.s.finish(body.as_ref()).await?;
         let st = self.s.state().await?;
         self.took(st)?;
         Ok(serde_json::from_value(v)?)
@@ -189,7 +194,12 @@ impl Trainee<'_> {
                 first_record_s = r.started_at_s;
             }
         }
-        let v = hands.finish(Some(&json!({ "name": name }))).await?;
+        let v = hands
+            .finish(Some(FinishRequest {
+                name: Some(name.to_string()),
+                ..FinishRequest::default()
+            }))
+            .await?;
         Ok((v, first_record_s.context("no record time")?))
     }
 
@@ -337,10 +347,10 @@ impl Trainee<'_> {
         hands.mode("free").await?;
         hands.drive(settle, |_, t| target(u0, t)).await?;
         let rec = hands
-            .record(Some(&json!({
-                "kind": "portion",
-                "sample_period_s": self.cfg.sample_period_s,
-            })))
+            .record(Some(RecordRequest {
+                kind: Some(RecordingKind::Portion),
+                sample_period_s: Some(self.cfg.sample_period_s),
+            }))
             .await?;
         let d = (u1 - u0) / self.cfg.refine_speed_m_per_s;
         hands
@@ -390,7 +400,12 @@ pub async fn run(api: &Api, mode: Mode, cfg: &TraineeConfig) -> Result<Outcome> 
     );
     let scenario: Scenario = serde_json::from_value(r.json)?;
     let session = api
-        .create_session(&json!({ "scenario": SCENARIO, "clock": "manual", "mode": "free" }))
+        .create_session(&serde_json::to_value(CreateSession {
+            scenario: Some(SCENARIO.into()),
+            clock: Some(ClockKind::Manual),
+            mode: Some(protocol::Mode::Free),
+            ..CreateSession::default()
+        })?)
         .await?;
     let result = program(api, &session, &scenario, mode, cfg).await;
     let _ = api.delete(&session.path(""), Some(&session.token)).await;

@@ -6,9 +6,11 @@
 //!
 //! - [`rng`]: SplitMix64 and its streams; `person.rs`: the person's error patterns;
 //!   [`reference`](mod@reference): the reference path; `driver.rs`: the hands on a session and [`run`];
-//!   `report.rs`: [`mean_sd`] and [`table`].
+//!   `report.rs`: [`mean_sd`] and [`table`]; [`fork`]: the two-bin task learned into a library
+//!   and followed under blending (docs/trainee.md "The fork").
 
 mod driver;
+pub mod fork;
 mod person;
 pub mod reference;
 mod report;
@@ -20,7 +22,7 @@ use crate::{Api, SessionHandle};
 use anyhow::{Context, Result, bail, ensure};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use reqwest::StatusCode;
-use serde_json::{Value, json};
+use serde_json::Value;
 use std::f64::consts::TAU;
 use vguide_shared::protocol::{
     GuideMetrics, GuideSamples, GuideVersion, RecordingState, ReferenceSample, Scenario,
