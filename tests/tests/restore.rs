@@ -1,6 +1,6 @@
 //! Sessions survive a server restart (docs/architecture.md §9, "Session summaries"): a real
 //! server is stopped and a new one started on the same database; the session comes back with
-//! its id, robot configuration, mode, gains, guide version and operator token. Once on
+//! its id, robot configuration, mode, gains, guide version (or guide set) and operator token. Once on
 //! SQLite, once on Postgres. (`server/tests/durability.rs` does the same after `kill -9`.)
 
 use reqwest::StatusCode;
@@ -23,6 +23,7 @@ backend_tests!(
     a_session_survives_a_restart,
     a_following_session_comes_back_on_the_latest_version,
     deleted_sessions_stay_deleted,
+    a_guide_set_survives_a_restart,
 );
 
 async fn a_session_survives_a_restart(backend: Backend) -> anyhow::Result<()> {
@@ -178,6 +179,79 @@ async fn deleted_sessions_stay_deleted(backend: Backend) -> anyhow::Result<()> {
     let api = server.api();
     assert_eq!(api.get(&kept.path("")).await?.status, StatusCode::OK);
     assert_eq!(api.get(&gone.path("")).await?.status, StatusCode::NOT_FOUND);
+    server.stop().await?;
+    drop(dir);
+    Ok(())
+}
+
+async fn a_guide_set_survives_a_restart(backend: Backend) -> anyhow::Result<()> {
+    let (config, dir) = test_config(backend).await?;
+    let server = TestServer::spawn_with(config.clone()).await?;
+    let api = server.api();
+    let a = api.create_guide("a", &line(4)).await?["id"]
+        .as_i64()
+        .unwrap();
+    let shifted: Vec<Value> = (0..4)
+        .map(|i| kp(0.4 + 0.05 * i as f64, 0.14 + 0.01 * (i * i) as f64, 0.3))
+        .collect();
+    let b = api.create_guide("b", &Value::Array(shifted)).await?["id"]
+        .as_i64()
+        .unwrap();
+    let lib = api
+        .post(
+            "/api/v1/libraries",
+            None,
+            &json!({ "name": "two", "guides": [a, b] }),
+        )
+        .await?
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let s = api.create_session(&json!({ "clock": "manual" })).await?;
+    let body = json!({ "library": lib, "blend": "nearest", "hysteresis_m": 0.004 });
+    let r = api.put(&s.path("/guides"), Some(&s.token), &body).await?;
+    assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+    s.step(10).await?;
+    server.stop().await?;
+
+    // While no server runs, B gains a version: the set follows it.
+    let server = TestServer::spawn_with(config.clone()).await?;
+    let r = server
+        .api()
+        .put(
+            &format!("/api/v1/guides/{b}/key_points/1"),
+            None,
+            &kp(0.45, 0.155, 0.31),
+        )
+        .await?;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
+    server.stop().await?;
+
+    let server = TestServer::spawn_with(config).await?;
+    let api = server.api();
+    let st = api.get(&s.path("")).await?;
+    assert_eq!(st.status, StatusCode::OK, "{}", st.json);
+    let blend = &st.json["blend"];
+    assert_eq!(blend["params"]["blend"], "nearest", "{blend}");
+    assert_eq!(blend["params"]["hysteresis_m"], 0.004);
+    let members: Vec<(i64, u64)> = blend["guides"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| (g["id"].as_i64().unwrap(), g["version"].as_u64().unwrap()))
+        .collect();
+    assert_eq!(members, [(a, 1), (b, 2)]);
+    // Viewers learn the set and its library after `hello`.
+    let restored = vguide_tests::SessionHandle {
+        api: api.clone(),
+        ..s
+    };
+    let mut ws = restored.ws(30.0, false).await?;
+    let m = ws
+        .next_of("guide_set_changed", std::time::Duration::from_secs(10))
+        .await?;
+    assert_eq!(m["library"], lib);
+    drop(ws);
     server.stop().await?;
     drop(dir);
     Ok(())

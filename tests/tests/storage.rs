@@ -289,6 +289,7 @@ fn row(id: &str) -> SessionRow {
         lease_until_unix_ms: None,
         updated_at_unix_ms: now_unix_ms(),
         tick: 0,
+        guide_set: None,
     }
 }
 
@@ -316,6 +317,26 @@ async fn session_summaries(backend: Backend) -> anyhow::Result<()> {
         owner_url: Some("http://127.0.0.1:8081".into()),
         lease_until_unix_ms: Some(now_unix_ms() + 5000),
         tick: 123_456_789_012,
+        guide_set: Some(storage::StoredGuideSet {
+            members: vec![
+                storage::StoredMember {
+                    id: 7,
+                    version: 3,
+                    follow: true,
+                },
+                storage::StoredMember {
+                    id: 9,
+                    version: 1,
+                    follow: false,
+                },
+            ],
+            params: vguide_shared::protocol::BlendParams {
+                blend: vguide_shared::protocol::BlendMode::Nearest,
+                sigma_m: 0.0125,
+                ..Default::default()
+            },
+            library: Some(4),
+        }),
         ..row("b")
     };
     store.upsert_session(&b).await?;
@@ -331,6 +352,7 @@ async fn session_summaries(backend: Backend) -> anyhow::Result<()> {
     b.lease_until_unix_ms = None;
     b.scenario = None;
     b.updated_at_unix_ms += 1000;
+    b.guide_set = None;
     store.upsert_session(&b).await?;
     assert_eq!(store.session("b").await?, Some(b.clone()));
     assert_eq!(store.list_sessions().await?.len(), 2);

@@ -155,6 +155,8 @@ struct Views {
     guide: Option<GuideRef>,
     /// The guides of the set, if the session has one.
     set: Vec<GuideRef>,
+    /// The set as the summary stores it.
+    stored_set: Option<crate::storage::StoredGuideSet>,
     /// The MCAP recording in progress (set by [`crate::recorder`]).
     session_recording: Option<vguide_shared::protocol::ActiveRecording>,
 }
@@ -373,6 +375,7 @@ impl Session {
         {
             let mut v = self.views.lock().unwrap_or_else(|p| p.into_inner());
             v.set.clear();
+            v.stored_set = None;
             v.follow_latest = teach.follow_latest;
             v.guide = guide.as_ref().map(|g| g.active.guide);
         }

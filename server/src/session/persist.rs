@@ -1,5 +1,5 @@
 //! Sessions survive a restart (docs/architecture.md §9, "Session summaries"): each live
-//! session's summary — robot, scenario, clock, mode, gains, guide version, arm configuration,
+//! session's summary — robot, scenario, clock, mode, gains, guide version or guide set, arm configuration,
 //! the SHA-256 of its operator token — is in the store, written when the session is created
 //! and renewed every [`SAVE_PERIOD`] with a lease of [`LEASE_MS`] held by this instance.
 //! A server that starts restores the summaries that are free to take (its own from before a
@@ -11,15 +11,16 @@
 //! What does not survive: the live motion (velocities, the virtual mechanism's phase — it
 //! re-projects on the first tick), an unfinished recording, the tick counter.
 
-use super::{Identity, NewSession, Session, SessionManager};
+use super::{GuideSetState, Identity, NewSession, Session, SessionManager, SetMember};
 use crate::guides::{Guides, GuidesError};
 use crate::robot::catalogue::Robots;
 use crate::scenario::Scenarios;
-use crate::storage::{SessionRow, Storage, StorageError, now_unix_ms};
+use crate::storage::{SessionRow, Storage, StorageError, StoredGuideSet, now_unix_ms};
 use std::collections::HashSet;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
+use vguide_shared::protocol::MAX_GUIDES;
 
 /// How long a summary's owner holds it without renewing, ms. Another instance (or this one
 /// after a restart under a new id) takes the session over once it has run out.
@@ -161,6 +162,7 @@ impl Persistence {
             lease_until_unix_ms: Some(lease_until_unix_ms),
             updated_at_unix_ms: now_ms,
             tick: snap.tick,
+            guide_set: s.stored_set(),
         }
     }
 
@@ -348,11 +350,18 @@ impl Persistence {
                 hidden: true,
             })
             .map_err(session_err)?;
+        let set = match &row.guide_set {
+            Some(stored) => self.load_set(&id, stored).await?,
+            None => None,
+        };
         let set_up = async {
-            if let Some(g) = guide {
-                let mut teach = s.teach.lock().await;
+            let mut teach = s.teach.lock().await;
+            if let Some(set) = set {
+                s.attach_set(&mut teach, set)?;
+            } else if let Some(g) = guide {
                 s.attach(&mut teach, Some(g), row.follow_latest)?;
             }
+            drop(teach);
             s.settle().await
         };
         if let Err(e) = set_up.await {
@@ -363,6 +372,35 @@ impl Persistence {
         self.sessions.publish(&s);
         tracing::info!(session = %id, "session restored from its stored summary");
         Ok(Some(id))
+    }
+
+    /// A stored guide set's members loaded again (following ones at their latest version);
+    /// members deleted since are left out, and a set left with none is no set (the session
+    /// comes back with its single guide, if that still exists).
+    async fn load_set(
+        &self,
+        id: &str,
+        stored: &StoredGuideSet,
+    ) -> Result<Option<GuideSetState>, RestoreError> {
+        let mut members = Vec::with_capacity(stored.members.len());
+        for m in stored.members.iter().take(MAX_GUIDES) {
+            let version = (!m.follow).then_some(m.version);
+            match self.guides.load(m.id, version).await {
+                Ok(guide) => members.push(SetMember {
+                    guide,
+                    follow: m.follow,
+                }),
+                Err(GuidesError::Storage(e)) => return Err(e.into()),
+                Err(e) => {
+                    tracing::warn!(session = %id, guide = m.id, error = %e, "restoring the set without this guide");
+                }
+            }
+        }
+        Ok((!members.is_empty()).then_some(GuideSetState {
+            members,
+            params: stored.params,
+            library: stored.library,
+        }))
     }
 
     /// The background task: every [`SAVE_PERIOD`], renew this instance's leases and restore

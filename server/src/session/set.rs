@@ -3,6 +3,7 @@
 
 use super::{BuiltGuide, Session, SessionError, Teach};
 use crate::rt::Command;
+use crate::storage::{StoredGuideSet, StoredMember};
 use vguide_shared::protocol::{BlendParams, ClusterOutcome, GuideRef, MAX_GUIDES, ServerMessage};
 
 /// One guide of a session's set.
@@ -32,6 +33,23 @@ impl GuideSetState {
                 .members
                 .iter()
                 .map(|m| (*m.guide.version).clone())
+                .collect(),
+            params: self.params,
+            library: self.library,
+        }
+    }
+
+    /// The set as a session summary stores it.
+    pub fn stored(&self) -> StoredGuideSet {
+        StoredGuideSet {
+            members: self
+                .members
+                .iter()
+                .map(|m| StoredMember {
+                    id: m.guide.version.id,
+                    version: m.guide.version.version,
+                    follow: m.follow,
+                })
                 .collect(),
             params: self.params,
             library: self.library,
@@ -78,6 +96,7 @@ impl Session {
             v.follow_latest = false;
             v.guide = set.members.first().map(|m| m.guide.active.guide);
             v.set = set.members.iter().map(|m| m.guide.active.guide).collect();
+            v.stored_set = Some(set.stored());
         }
         let _ = self.events.send(set.message());
     }
@@ -139,6 +158,15 @@ impl Session {
     pub fn uses_guide(&self, id: i64) -> bool {
         let v = self.views.lock().unwrap_or_else(|p| p.into_inner());
         v.guide.is_some_and(|g| g.id == id) || v.set.iter().any(|g| g.id == id)
+    }
+
+    /// The session's set as its summary stores it (none without a set).
+    pub fn stored_set(&self) -> Option<StoredGuideSet> {
+        self.views
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .stored_set
+            .clone()
     }
 
     /// The guides of the session's set (empty without a set).

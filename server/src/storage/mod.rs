@@ -136,6 +136,26 @@ pub struct SessionRow {
     pub updated_at_unix_ms: i64,
     /// The session's tick counter when the summary was taken (0 in older summaries).
     pub tick: u64,
+    /// The guide set, when the session follows several guides (`guide_id` is then its first
+    /// member).
+    pub guide_set: Option<StoredGuideSet>,
+}
+
+/// A session's guide set as its summary keeps it (JSON; docs/blending.md "Limits").
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct StoredGuideSet {
+    pub members: Vec<StoredMember>,
+    pub params: vguide_shared::protocol::BlendParams,
+    #[serde(default)]
+    pub library: Option<i64>,
+}
+
+/// One guide of a [`StoredGuideSet`]: the version running, and whether it follows new ones.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct StoredMember {
+    pub id: i64,
+    pub version: u32,
+    pub follow: bool,
 }
 
 /// A running server as the store knows it (docs/cluster.md): announced every second with its

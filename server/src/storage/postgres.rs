@@ -40,7 +40,7 @@ const VERSION_COLUMNS: &str = "g.id, g.name, v.version, v.key_points::text AS ke
 
 const SESSION_COLUMNS: &str = "id, token_sha256, clock, robot, scenario, mode, guide_id, \
     guide_version, follow_latest, q, gains, owner, owner_url, lease_until_unix_ms, \
-    updated_at_unix_ms, tick";
+    updated_at_unix_ms, tick, guide_set";
 
 fn version_row(r: &PgRow) -> Result<GuideVersion, StorageError> {
     Ok(GuideVersion {
@@ -81,6 +81,10 @@ fn session_row(r: &PgRow) -> Result<SessionRow, StorageError> {
         lease_until_unix_ms: r.try_get("lease_until_unix_ms")?,
         updated_at_unix_ms: r.try_get("updated_at_unix_ms")?,
         tick: r.try_get::<i64, _>("tick")?.max(0) as u64,
+        guide_set: r
+            .try_get::<Option<&str>, _>("guide_set")?
+            .map(parse)
+            .transpose()?,
     })
 }
 
@@ -132,16 +136,18 @@ async fn write_session(
 ) -> Result<bool, StorageError> {
     r.validate()?;
     let sql = format!(
-        "INSERT INTO sessions ({SESSION_COLUMNS}) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16) \
+        "INSERT INTO sessions ({SESSION_COLUMNS}) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17) \
          ON CONFLICT (id) DO UPDATE SET token_sha256 = excluded.token_sha256, \
          clock = excluded.clock, robot = excluded.robot, scenario = excluded.scenario, \
          mode = excluded.mode, guide_id = excluded.guide_id, \
          guide_version = excluded.guide_version, follow_latest = excluded.follow_latest, \
          q = excluded.q, gains = excluded.gains, owner = excluded.owner, \
          owner_url = excluded.owner_url, lease_until_unix_ms = excluded.lease_until_unix_ms, \
-         updated_at_unix_ms = excluded.updated_at_unix_ms, tick = excluded.tick{condition}"
+         updated_at_unix_ms = excluded.updated_at_unix_ms, tick = excluded.tick, \
+         guide_set = excluded.guide_set{condition}"
     );
     let gains = r.gains.as_ref().map(json).transpose()?;
+    let guide_set = r.guide_set.as_ref().map(json).transpose()?;
     let done = sqlx::query(&sql)
         .bind(&r.id)
         .bind(&r.token_sha256)
@@ -160,6 +166,7 @@ async fn write_session(
         .bind(r.lease_until_unix_ms)
         .bind(r.updated_at_unix_ms)
         .bind(i64::try_from(r.tick).unwrap_or(i64::MAX))
+        .bind(guide_set)
         .execute(pool)
         .await?;
     Ok(done.rows_affected() > 0)
