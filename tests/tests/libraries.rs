@@ -212,8 +212,24 @@ async fn demonstrations_cluster_into_a_library(backend: Backend) -> anyhow::Resu
     };
     assert_eq!(ids(&r.json), [ida, idc]);
     demonstrate(&s, 0.65, 3).await?;
+    // A viewer connected to the session hears how it was clustered.
+    let mut ws = s.ws(10.0, false).await?;
+    let set = ws
+        .next_of("guide_set_changed", std::time::Duration::from_secs(10))
+        .await?;
+    assert_eq!(set["library"], lib, "{set}");
     let reply: FinishReply =
         serde_json::from_value(s.finish(Some(&json!({ "library": lib }))).await?)?;
+    let heard = ws
+        .next_of("clustered", std::time::Duration::from_secs(10))
+        .await?;
+    assert_eq!(heard["cluster"]["decision"], "new_guide", "{heard}");
+    assert_eq!(heard["guide"]["id"], reply.version.id);
+    assert_eq!(
+        heard["cluster"]["reason"],
+        reply.cluster.as_ref().unwrap().reason.as_str()
+    );
+    drop(ws);
     let c = reply.cluster.expect("a clustering outcome");
     assert_eq!(c.decision, ClusterDecision::NewGuide, "{}", c.reason);
     let idd = reply.version.id;
