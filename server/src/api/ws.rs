@@ -236,15 +236,18 @@ async fn run(
     let writer_state = state.clone();
     let ws_session = s.clone();
     let writer = tokio::spawn(async move {
-        if sink.send(text(&hello)).await.is_err() {
+        // Writes are coalesced (docs/architecture.md §6 "Frame encodings"): messages ready
+        // together are fed to the socket's write buffer and flushed once.
+        if sink.feed(text(&hello)).await.is_err() {
             return;
         }
         // A session with a guide set: the set follows the hello (docs/blending.md "State").
         if let Some(set) = &set
-            && sink.send(text(set)).await.is_err()
+            && sink.feed(text(set)).await.is_err()
         {
             return;
         }
+        let mut pending = true;
         let period = |r: f64| Duration::from_secs_f64(1.0 / r);
         let mut interval = tokio::time::interval(period(rate));
         interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -253,6 +256,12 @@ async fn run(
         let mut last_mode = ws_session.snapshot().mode;
         let mut faults_seen = ws_session.snapshot().fault_count;
         loop {
+            if pending {
+                if sink.flush().await.is_err() {
+                    break;
+                }
+                pending = false;
+            }
             tokio::select! {
                 _ = interval.tick() => {
                     if ws_session.shared.stop_requested() {
@@ -267,12 +276,14 @@ async fn run(
                     }
                     if snap.mode != last_mode {
                         last_mode = snap.mode;
-                        if sink.send(text(&ServerMessage::ModeChanged { mode: snap.mode })).await.is_err() { break; }
+                        pending = true;
+                        if sink.feed(text(&ServerMessage::ModeChanged { mode: snap.mode })).await.is_err() { break; }
                     }
                     if snap.fault_count > faults_seen {
                         let new = (snap.fault_count - faults_seen) as usize;
                         for f in snap.fault_list().into_iter().rev().take(new).rev() {
-                            if sink.send(text(&ServerMessage::Fault { fault: f })).await.is_err() { break; }
+                            pending = true;
+                            if sink.feed(text(&ServerMessage::Fault { fault: f })).await.is_err() { break; }
                         }
                         faults_seen = snap.fault_count;
                     }
@@ -297,13 +308,27 @@ async fn run(
                         },
                         FrameEncoding::Binary => Message::Binary(frame),
                     };
-                    if sink.send(msg).await.is_err() { break; }
+                    pending = true;
+                    if sink.feed(msg).await.is_err() { break; }
                     writer_state.metrics.ws_frames_sent.fetch_add(1, Ordering::Relaxed);
                     last_tick = snap.tick;
                     last_sent = Instant::now();
                 }
                 ev = events.recv() => match ev {
-                    Ok(msg) => if sink.send(text(&msg)).await.is_err() { break; },
+                    Ok(msg) => {
+                        // This event and every other one already queued, in one write.
+                        pending = true;
+                        if sink.feed(text(&msg)).await.is_err() { break; }
+                        let mut failed = false;
+                        loop {
+                            match events.try_recv() {
+                                Ok(m) => if sink.feed(text(&m)).await.is_err() { failed = true; break; },
+                                Err(tokio::sync::broadcast::error::TryRecvError::Lagged(_)) => continue,
+                                Err(_) => break,
+                            }
+                        }
+                        if failed { break; }
+                    }
                     Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => continue,
                     Err(_) => break,
                 },
@@ -312,7 +337,10 @@ async fn run(
                         let _ = sink.send(Message::Close(Some(CloseFrame { code, reason: Utf8Bytes::from(reason) }))).await;
                         break;
                     }
-                    Some(Reply::Message(msg)) => if sink.send(text(&msg)).await.is_err() { break; },
+                    Some(Reply::Message(msg)) => {
+                        pending = true;
+                        if sink.feed(text(&msg)).await.is_err() { break; }
+                    }
                     None => break,
                 },
                 changed = rate_rx.changed() => {
