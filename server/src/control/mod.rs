@@ -410,10 +410,11 @@ impl GuideController {
             // step is not stable far from the guide (the distance's curvature along s then
             // exceeds 2/dt), so the VM is re-projected (warm-started) instead.
             let pr = spline.project_local(&p, q, self.s_vm);
-            let s_dot = if by_projection && beta != 0.0 && approach.is_none() {
-                // A guide of a set that still acts (with a small weight): ṡ is the tool's
-                // velocity along the tangent, ⟨J_s, Ẋ⟩_L / ⟨J_s, J_s⟩_L, not the jump to the
-                // closest point, which would show in Eq. (4)'s damping as a force step.
+            let s_dot = if approach.is_none() {
+                // ṡ is the tool's velocity along the tangent, ⟨J_s, Ẋ⟩_L / ⟨J_s, J_s⟩_L, not
+                // the jump to the closest point: that would show in Eq. (4)'s damping as a
+                // force step when the guide acts again (a guide of a set with a small weight
+                // acts at once; in `soft`, one re-engaging inside d_max made 35 N steps).
                 let lw = |a: &Vector6<f64>, b: &Vector6<f64>| {
                     a.fixed_rows::<3>(0).dot(&b.fixed_rows::<3>(0))
                         + l * l * a.fixed_rows::<3>(3).dot(&b.fixed_rows::<3>(3))
