@@ -121,6 +121,18 @@ impl Libraries {
         self.shown(row).await
     }
 
+    /// [`Self::get`] for a library a request body names in `field`: one that does not exist
+    /// is the body's fault (invalid input naming the field), not a missing resource.
+    pub async fn get_named(&self, field: &str, id: i64) -> Result<Library, LibraryError> {
+        self.get(id).await.map_err(|e| match e {
+            LibraryError::NotFound { id } => LibraryError::InvalidInput {
+                field: field.into(),
+                reason: format!("library {id} not found"),
+            },
+            other => other,
+        })
+    }
+
     pub async fn list(&self) -> Result<Vec<Library>, LibraryError> {
         let mut out = Vec::new();
         for row in self.storage.list_libraries().await? {

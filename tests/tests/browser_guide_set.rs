@@ -106,13 +106,7 @@ async fn demonstrate_and_cluster(
         if k > 0 {
             let st = status(page).await?;
             let (at, _) = grab_point(&st);
-            page.mouse_with("mouseMoved", at[0], at[1], false, CTRL)
-                .await?;
-            tokio::time::sleep(Duration::from_millis(150)).await;
-            page.mouse_with("mousePressed", at[0], at[1], true, CTRL)
-                .await?;
-            page.wait_for("vguideStatus.drag === 'hand'", Duration::from_secs(10))
-                .await?;
+            grab_with_ctrl(page, at).await?;
             let to = [at[0] + dir[0] * step_px, at[1] + dir[1] * step_px];
             for j in 1..=20 {
                 let u = j as f64 / 20.0;
@@ -165,6 +159,19 @@ async fn demonstrate_and_cluster(
     assert!(reason.contains("new guide"), "{reason}");
     save_screenshot("guide-set-clustered", &page.screenshot().await?);
     eprintln!("BROWSER GUIDE SET: clustered in the viewer: {reason}");
+    Ok(())
+}
+
+/// Presses at `at` with ctrl held (the hand moves in the horizontal plane of the grabbed
+/// point) and waits for the viewer to drag the hand.
+async fn grab_with_ctrl(page: &Page, at: [f64; 2]) -> anyhow::Result<()> {
+    page.mouse_with("mouseMoved", at[0], at[1], false, CTRL)
+        .await?;
+    tokio::time::sleep(Duration::from_millis(150)).await;
+    page.mouse_with("mousePressed", at[0], at[1], true, CTRL)
+        .await?;
+    page.wait_for("vguideStatus.drag === 'hand'", Duration::from_secs(10))
+        .await?;
     Ok(())
 }
 
@@ -279,13 +286,7 @@ async fn the_operator_picks_a_branch_in_the_viewer() -> anyhow::Result<()> {
     let st = status(&page).await?;
     let kps = key_points_px(&st);
     let (at, off) = grab_point(&st);
-    page.mouse_with("mouseMoved", at[0], at[1], false, CTRL)
-        .await?;
-    tokio::time::sleep(Duration::from_millis(150)).await;
-    page.mouse_with("mousePressed", at[0], at[1], true, CTRL)
-        .await?;
-    page.wait_for("vguideStatus.drag === 'hand'", Duration::from_secs(10))
-        .await?;
+    grab_with_ctrl(&page, at).await?;
     let mut from = at;
     for (i, kp) in kps.iter().enumerate().skip(1) {
         if i == 7 {

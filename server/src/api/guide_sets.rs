@@ -3,7 +3,6 @@
 use super::AppState;
 use super::error::{ApiError, ErrorBody};
 use super::extract::{ApiJson, Operator};
-use crate::library::LibraryError;
 use crate::session::{GuideSetState, SetMember};
 use axum::Json;
 use axum::Router;
@@ -74,12 +73,7 @@ async fn members(state: &AppState, req: &SetGuidesRequest) -> Result<Vec<SetMemb
             .map(|(i, g)| (format!("guides[{i}].id"), *g))
             .collect(),
         Some(id) => {
-            let lib = state.libraries.get(id).await.map_err(|e| match e {
-                LibraryError::NotFound { id } => {
-                    ApiError::field("library", format!("library {id} not found"))
-                }
-                other => other.into(),
-            })?;
+            let lib = state.libraries.get_named("library", id).await?;
             let n = lib.guides.len();
             if n == 0 || n > MAX_GUIDES {
                 return Err(ApiError::field(

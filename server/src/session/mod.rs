@@ -153,9 +153,7 @@ struct Views {
     gains: Gains,
     /// The guide version last attached (the core's snapshot shows it a tick or more later).
     guide: Option<GuideRef>,
-    /// The guides of the set, if the session has one.
-    set: Vec<GuideRef>,
-    /// The set as the summary stores it.
+    /// The guide set, if the session has one, as the summary stores it.
     stored_set: Option<crate::storage::StoredGuideSet>,
     /// The MCAP recording in progress (set by [`crate::recorder`]).
     session_recording: Option<vguide_shared::protocol::ActiveRecording>,
@@ -374,7 +372,6 @@ impl Session {
         teach.set = None;
         {
             let mut v = self.views.lock().unwrap_or_else(|p| p.into_inner());
-            v.set.clear();
             v.stored_set = None;
             v.follow_latest = teach.follow_latest;
             v.guide = guide.as_ref().map(|g| g.active.guide);

@@ -95,7 +95,6 @@ impl Session {
             let mut v = self.views.lock().unwrap_or_else(|p| p.into_inner());
             v.follow_latest = false;
             v.guide = set.members.first().map(|m| m.guide.active.guide);
-            v.set = set.members.iter().map(|m| m.guide.active.guide).collect();
             v.stored_set = Some(set.stored());
         }
         let _ = self.events.send(set.message());
@@ -157,7 +156,10 @@ impl Session {
     /// Whether guide `id` is the session's guide or one of its set.
     pub fn uses_guide(&self, id: i64) -> bool {
         let v = self.views.lock().unwrap_or_else(|p| p.into_inner());
-        v.guide.is_some_and(|g| g.id == id) || v.set.iter().any(|g| g.id == id)
+        v.guide.is_some_and(|g| g.id == id)
+            || v.stored_set
+                .as_ref()
+                .is_some_and(|set| set.members.iter().any(|m| m.id == id))
     }
 
     /// The session's set as its summary stores it (none without a set).
@@ -166,15 +168,6 @@ impl Session {
             .lock()
             .unwrap_or_else(|p| p.into_inner())
             .stored_set
-            .clone()
-    }
-
-    /// The guides of the session's set (empty without a set).
-    pub fn set_guides(&self) -> Vec<GuideRef> {
-        self.views
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .set
             .clone()
     }
 }

@@ -320,15 +320,7 @@ impl Teaching {
         ctx: EditContext<'_>,
     ) -> Result<(BuiltGuide, ClusterOutcome), TeachError> {
         // A library the body names that does not exist is the body's fault: 422 `library`.
-        let lib = self.libraries.get(library).await.map_err(|e| match e {
-            crate::library::LibraryError::NotFound { id } => {
-                crate::library::LibraryError::InvalidInput {
-                    field: "library".into(),
-                    reason: format!("library {id} not found"),
-                }
-            }
-            other => other,
-        })?;
+        let lib = self.libraries.get_named("library", library).await?;
         let key_points = rec.key_points(lever);
         if key_points.len() < 2 {
             return Err(TeachError::TooFewKeyPoints {
