@@ -53,6 +53,12 @@ pub struct Config {
     /// once and runs under the normal scheduler (README, "Performance").
     #[arg(long, env = "VGUIDE_RT_FIFO_PRIORITY", default_value_t = 50, value_parser = clap::value_parser!(i32).range(0..=99))]
     pub rt_fifo_priority: i32,
+    /// `SCHED_FIFO` priority of the async runtime's threads (WebSocket frames, REST), below
+    /// `--rt-fifo-priority`; 0 (default): the normal scheduler. With it, the loop still
+    /// preempts the runtime, and the runtime preempts every normal thread of the machine
+    /// (README, "Performance").
+    #[arg(long, env = "VGUIDE_ASYNC_FIFO_PRIORITY", default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=98))]
+    pub async_fifo_priority: i32,
     /// Lock the process's memory (`mlockall`) so the loop takes no page faults; without the
     /// privilege, a warning.
     #[arg(long, env = "VGUIDE_MLOCKALL")]
@@ -225,6 +231,20 @@ impl Config {
         ))
     }
 
+    /// The async runtime must stay below the loop: refuses `--async-fifo-priority` at or above
+    /// a non-zero `--rt-fifo-priority`, and any `--async-fifo-priority` when the loop itself
+    /// runs under the normal scheduler (the runtime would then preempt it).
+    pub fn check_priorities(&self) -> Result<(), String> {
+        let (rt, asy) = (self.rt_fifo_priority, self.async_fifo_priority);
+        if asy > 0 && (rt == 0 || asy >= rt) {
+            return Err(format!(
+                "--async-fifo-priority {asy} must be below --rt-fifo-priority ({rt}): the \
+                 async runtime would preempt the 1 kHz loop"
+            ));
+        }
+        Ok(())
+    }
+
     /// A configuration for tests: ephemeral port, in-memory-like defaults.
     pub fn for_tests(db: PathBuf) -> Self {
         Self {
@@ -240,6 +260,7 @@ impl Config {
             async_workers: None,
             // Tests keep the normal scheduler: a test machine's cores are shared.
             rt_fifo_priority: 0,
+            async_fifo_priority: 0,
             mlockall: false,
             api_token: None,
             sessions_need_api_token: false,
@@ -270,6 +291,19 @@ impl Config {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_async_runtime_stays_below_the_loop() {
+        let mut c = Config::for_tests(PathBuf::from("x.db"));
+        assert!(c.check_priorities().is_ok());
+        c.async_fifo_priority = 10;
+        let e = c.check_priorities().unwrap_err();
+        assert!(e.contains("--async-fifo-priority 10"), "{e}");
+        c.rt_fifo_priority = 10;
+        assert!(c.check_priorities().is_err(), "equal priorities");
+        c.rt_fifo_priority = 50;
+        assert!(c.check_priorities().is_ok());
+    }
 
     #[test]
     fn an_exposed_server_needs_a_token_or_an_explicit_opt_out() {

@@ -7,6 +7,7 @@ use vguide_server::config::Config;
 fn main() -> anyhow::Result<()> {
     let config = Config::parse();
     config.check_exposure().map_err(anyhow::Error::msg)?;
+    config.check_priorities().map_err(anyhow::Error::msg)?;
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_new(&config.log).context("--log filter")?,
@@ -17,6 +18,15 @@ fn main() -> anyhow::Result<()> {
     rt.enable_all();
     if let Some(n) = config.async_workers {
         rt.worker_threads(n.max(1));
+    }
+    if config.async_fifo_priority > 0 {
+        let prio = config.async_fifo_priority;
+        // Every thread of the runtime (workers and its blocking pool), once, at its start.
+        rt.on_thread_start(move || {
+            if let Err(e) = vguide_server::rtprio::set_current_thread_fifo(prio) {
+                tracing::warn!(priority = prio, error = %e, "--async-fifo-priority: cannot give the async runtime SCHED_FIFO; it runs under the normal scheduler");
+            }
+        });
     }
     rt.build()
         .context("starting the async runtime")?

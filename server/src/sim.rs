@@ -70,19 +70,37 @@ pub fn mass_properties(mass: f64, com: &Vector3<f64>, inertia: &Matrix3<f64>) ->
 }
 
 impl Sim {
-    /// Builds the multibody of `model` (root fixed at the world origin), time step `dt_s`.
-    pub fn new(model: &RobotModel, dt_s: f64, gravity_m_per_s2: Vector3<f64>) -> Self {
-        let mut world = PhysicsWorld::new();
-        world.gravity = v3(gravity_m_per_s2);
-        world.integration_parameters = IntegrationParameters {
+    /// The integration parameters vguide steps with, time step `dt_s`.
+    pub fn integration_parameters(dt_s: f64) -> IntegrationParameters {
+        IntegrationParameters {
             dt: dt_s,
             // One substep; no contacts. The only constraints are the joint friction rows
-            // (docs/architecture.md §4), one PGS pass each.
+            // (docs/architecture.md §4), one PGS pass each, solved before the positions are
+            // integrated: with no stabilization pass, rapier solves friction in the first
+            // (and only) pass, so the step's friction impulse moves this step's positions.
             num_solver_iterations: 1,
             num_internal_pgs_iterations: 1,
-            num_internal_stabilization_iterations: 1,
+            num_internal_stabilization_iterations: 0,
+            // No colliders, so no continuous collision detection: 0 skips the CCD flags pass.
+            max_ccd_substeps: 0,
             ..IntegrationParameters::default()
-        };
+        }
+    }
+
+    /// Builds the multibody of `model` (root fixed at the world origin), time step `dt_s`.
+    pub fn new(model: &RobotModel, dt_s: f64, gravity_m_per_s2: Vector3<f64>) -> Self {
+        Self::with_parameters(model, Self::integration_parameters(dt_s), gravity_m_per_s2)
+    }
+
+    /// [`Sim::new`] with explicit integration parameters (for benchmarks and experiments).
+    pub fn with_parameters(
+        model: &RobotModel,
+        params: IntegrationParameters,
+        gravity_m_per_s2: Vector3<f64>,
+    ) -> Self {
+        let mut world = PhysicsWorld::new();
+        world.gravity = v3(gravity_m_per_s2);
+        world.integration_parameters = params;
 
         let base_pose: Pose = Isometry3::identity().into();
         let base = world.insert_body(RigidBodyBuilder::fixed().pose(base_pose));
