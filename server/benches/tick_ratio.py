@@ -74,6 +74,8 @@ def main():
         print(f"| {label} | " + " | ".join(f"{min(best[(r, key)]):.2f} µs" for r in robots) + " |")
     print("| tick / `mj_step` | " + " | ".join(
         f"{min(best[(r, 'full')]) / min(best[(r, 'mujoco')]):.2f}×" for r in robots) + " |")
+    print("| Rapier step / `mj_step` | " + " | ".join(
+        f"{min(best[(r, 'rapier')]) / min(best[(r, 'mujoco')]):.2f}×" for r in robots) + " |")
     print("| spread over the repetitions (tick; MuJoCo) | " + " | ".join(
         f"{min(best[(r, 'full')]):.1f}–{max(best[(r, 'full')]):.1f}; "
         f"{min(best[(r, 'mujoco')]):.1f}–{max(best[(r, 'mujoco')]):.1f} µs" for r in robots) + " |")
