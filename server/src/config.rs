@@ -53,6 +53,10 @@ pub struct Config {
     /// once and runs under the normal scheduler (README, "Performance").
     #[arg(long, env = "VGUIDE_RT_FIFO_PRIORITY", default_value_t = 50, value_parser = clap::value_parser!(i32).range(0..=99))]
     pub rt_fifo_priority: i32,
+    /// The real-time workers sleep until this long before each deadline and spin the rest,
+    /// µs (0, default: they sleep to the deadline). Costs a core's time while spinning.
+    #[arg(long, env = "VGUIDE_RT_SPIN_US", default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=500))]
+    pub rt_spin_us: u64,
     /// `SCHED_FIFO` priority of the async runtime's threads (WebSocket frames, REST), below
     /// `--rt-fifo-priority`; 0 (default): the normal scheduler. With it, the loop still
     /// preempts the runtime, and the runtime preempts every normal thread of the machine
@@ -261,6 +265,7 @@ impl Config {
             // Tests keep the normal scheduler: a test machine's cores are shared.
             rt_fifo_priority: 0,
             async_fifo_priority: 0,
+            rt_spin_us: 0,
             mlockall: false,
             api_token: None,
             sessions_need_api_token: false,

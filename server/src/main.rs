@@ -51,6 +51,7 @@ fn place_threads(config: &Config) {
     rtprio::set_rt_placement(rtprio::RtPlacement {
         rt_cpus: config.rt_cpus.clone(),
         fifo_priority: (config.rt_fifo_priority > 0).then_some(config.rt_fifo_priority),
+        spin_ns: config.rt_spin_us * 1_000,
     });
 }
 

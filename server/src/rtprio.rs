@@ -11,6 +11,8 @@ pub struct RtPlacement {
     pub rt_cpus: Vec<usize>,
     /// `SCHED_FIFO` priority of the real-time workers (none: the normal scheduler).
     pub fifo_priority: Option<i32>,
+    /// How long before each deadline a worker stops sleeping and spins, ns (0: never spins).
+    pub spin_ns: u64,
 }
 
 static PLACEMENT: OnceLock<RtPlacement> = OnceLock::new();
@@ -18,6 +20,11 @@ static PLACEMENT: OnceLock<RtPlacement> = OnceLock::new();
 /// Sets the placement the real-time workers take when they start (the first call wins).
 pub fn set_rt_placement(p: RtPlacement) {
     let _ = PLACEMENT.set(p);
+}
+
+/// The spin before each deadline the real-time workers take (0 before the placement is set).
+pub fn rt_spin_ns() -> u64 {
+    PLACEMENT.get().map_or(0, |p| p.spin_ns)
 }
 
 /// Applies the placement to the calling real-time worker; what fails is logged once, here,

@@ -20,7 +20,8 @@ impl Runtime {
         let mut workers = Vec::new();
         let mut threads = Vec::new();
         for i in 0..n.max(1) {
-            let mut w = Worker::new(RealClock::default(), capacity);
+            let clock = RealClock::with_spin_ns(crate::rtprio::rt_spin_ns());
+            let mut w = Worker::new(clock, capacity);
             workers.push((w.incoming(), w.load()));
             let stop = shutdown.clone();
             threads.push(
