@@ -47,10 +47,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=5)
     args = ap.parse_args()
-    best = {}
+    runs = {}
 
     def keep(key, value):
-        best.setdefault(key, []).append(value)
+        runs.setdefault(key, []).append(value)
 
     for rep in range(args.reps):
         ticks = run_tick_bench()
@@ -62,23 +62,23 @@ def main():
             keep((robot, "rapier"), ticks[f"tick/rapier_step{suffix}"])
             keep((robot, "mujoco"), run_mujoco(robot))
         print(f"repetition {rep + 1}/{args.reps}: " + ", ".join(
-            f"{r} {best[(r, 'full')][-1]:.2f}/{best[(r, 'mujoco')][-1]:.2f} µs"
-            for r in ROBOTS if (r, "full") in best), file=sys.stderr)
+            f"{r} {runs[(r, 'full')][-1]:.2f}/{runs[(r, 'mujoco')][-1]:.2f} µs"
+            for r in ROBOTS if (r, "full") in runs), file=sys.stderr)
 
-    robots = [r for r in ROBOTS if (r, "full") in best]
+    robots = [r for r in ROBOTS if (r, "full") in runs]
     print("| | " + " | ".join(robots) + " |")
     print("|---|" + "---|" * len(robots))
     rows = [("full tick, best median", "full"), ("Rapier step alone, best median", "rapier"),
             ("MuJoCo `mj_step`, best median", "mujoco")]
     for label, key in rows:
-        print(f"| {label} | " + " | ".join(f"{min(best[(r, key)]):.2f} µs" for r in robots) + " |")
+        print(f"| {label} | " + " | ".join(f"{min(runs[(r, key)]):.2f} µs" for r in robots) + " |")
     print("| tick / `mj_step` | " + " | ".join(
-        f"{min(best[(r, 'full')]) / min(best[(r, 'mujoco')]):.2f}×" for r in robots) + " |")
+        f"{min(runs[(r, 'full')]) / min(runs[(r, 'mujoco')]):.2f}×" for r in robots) + " |")
     print("| Rapier step / `mj_step` | " + " | ".join(
-        f"{min(best[(r, 'rapier')]) / min(best[(r, 'mujoco')]):.2f}×" for r in robots) + " |")
+        f"{min(runs[(r, 'rapier')]) / min(runs[(r, 'mujoco')]):.2f}×" for r in robots) + " |")
     print("| spread over the repetitions (tick; MuJoCo) | " + " | ".join(
-        f"{min(best[(r, 'full')]):.1f}–{max(best[(r, 'full')]):.1f}; "
-        f"{min(best[(r, 'mujoco')]):.1f}–{max(best[(r, 'mujoco')]):.1f} µs" for r in robots) + " |")
+        f"{min(runs[(r, 'full')]):.1f}–{max(runs[(r, 'full')]):.1f}; "
+        f"{min(runs[(r, 'mujoco')]):.1f}–{max(runs[(r, 'mujoco')]):.1f} µs" for r in robots) + " |")
 
 
 if __name__ == "__main__":

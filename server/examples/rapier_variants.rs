@@ -7,16 +7,12 @@ use vguide_server::sim::Sim;
 
 fn main() {
     let model = RobotModel::ur5e();
-    let mut nofric = model.clone();
-    for j in &mut nofric.joints {
-        j.friction_n_m = 0.0;
-    }
+    let nofric = model.frictionless();
     let home: JointArray = UR5E_HOME_Q;
     let mut kin = Kinematics::default();
     model.forward(&home, &GRAVITY_M_PER_S2, &mut kin);
     let tau: JointArray = kin.gravity_torque.into();
-    let mut dq = [0.05, -0.02, 0.03, 0.01, 0.0, 0.02, 0.01];
-    dq[6] = 0.0;
+    let dq: JointArray = [0.05, -0.02, 0.03, 0.01, 0.0, 0.02, 0.0];
     // vguide's parameters (no CCD, no stabilization pass) against those before issue 14's
     // item 3 (rapier's one CCD substep, one stabilization pass), with and without friction.
     let now = Sim::integration_parameters(1e-3);

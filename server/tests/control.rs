@@ -433,11 +433,7 @@ fn armature_bound_and_instability_without_it() {
     let margin = |model: &RobotModel| -> Vec<f64> {
         // Effective inertia 1/(M⁻¹)_ii from the simulation: unit torque at rest, without the
         // joints' dry friction (it is solved in the same step and would hold the joint).
-        let mut frictionless = model.clone();
-        for j in &mut frictionless.joints {
-            j.friction_n_m = 0.0;
-        }
-        let mut sim = vguide_server::sim::Sim::new(&frictionless, dt, Vector3::zeros());
+        let mut sim = vguide_server::sim::Sim::new(&model.frictionless(), dt, Vector3::zeros());
         let mut kin = vguide_server::robot::Kinematics::default();
         model.forward(&UR5E_HOME_Q, &Vector3::zeros(), &mut kin);
         let k = nalgebra::Matrix6::from_diagonal(&Vector6::from(gains.stiffness));

@@ -293,6 +293,16 @@ impl RobotModel {
         })
     }
 
+    /// The same arm without dry friction (every joint's `friction_n_m` = 0): for measuring
+    /// inertia or the cost of rapier's friction rows.
+    pub fn frictionless(&self) -> Self {
+        let mut m = self.clone();
+        for j in &mut m.joints {
+            j.friction_n_m = 0.0;
+        }
+        m
+    }
+
     /// Number of joints of the chain (6 or 7).
     pub fn dof(&self) -> usize {
         self.joints.len()

@@ -45,8 +45,10 @@ impl Clock for RealClock {
         if wake_ns > now {
             std::thread::sleep(Duration::from_nanos(wake_ns - now));
         }
-        while self.now_ns() < deadline_ns {
-            std::hint::spin_loop();
+        if self.spin_ns > 0 {
+            while self.now_ns() < deadline_ns {
+                std::hint::spin_loop();
+            }
         }
     }
 }
